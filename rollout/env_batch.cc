@@ -55,8 +55,9 @@ Status EnvBatch::ResetSlot(int32_t b, int64_t id, Workspace& ws) {
   return env.Reset(sequences_[b], EpisodeSeed(options_.seed, id));
 }
 
-void EnvBatch::StepSlot(int32_t b, int32_t action, Workspace& ws) {
+void EnvBatch::StepSlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step) {
   Environment& env = *envs_[b];
+  if (before_step) before_step->BeforeStep(env, b);
   env.BindWorkspace(&ws);
   dones_[b] = 0;
   rewards_[b] = 0.0f;
@@ -106,7 +107,7 @@ Status EnvBatch::Reset() {
   return Status::Ok();
 }
 
-Status EnvBatch::Step(const int32_t* actions) {
+Status EnvBatch::Step(const int32_t* actions, SlotVisitor* before_step) {
   // Growing the workspaces is the only allocation, and only when the thread limit rises.
   while (static_cast<int>(workspaces_.size()) < tbb::this_task_arena::max_concurrency())
     workspaces_.push_back(std::make_unique<Workspace>(setting_));
@@ -115,12 +116,12 @@ Status EnvBatch::Step(const int32_t* actions) {
         tbb::blocked_range<int32_t>(0, size(), options_.grain),
         [&](const tbb::blocked_range<int32_t>& r) {
           Workspace& ws = ThreadWorkspace();
-          for (int32_t b = r.begin(); b < r.end(); ++b) StepSlot(b, actions[b], ws);
+          for (int32_t b = r.begin(); b < r.end(); ++b) StepSlot(b, actions[b], ws, before_step);
         },
         partitioner_);
   } else {
     Workspace& ws = *workspaces_[0];
-    for (int32_t b = 0; b < size(); ++b) StepSlot(b, actions[b], ws);
+    for (int32_t b = 0; b < size(); ++b) StepSlot(b, actions[b], ws, before_step);
   }
   total_steps_ += size();
   PACKTREE_RETURN_IF_ERROR(CollectStatus());

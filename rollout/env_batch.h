@@ -43,6 +43,18 @@ struct EnvBatchOptions {
   int32_t grain = 16;              // episodes per TBB task
 };
 
+// Work done on each slot inside Step's parallel loop, just before the slot steps (it sees the
+// state the action applies to, while that state is in the stepping thread's cache). Called once
+// per slot from oneTBB tasks: distinct slots may run concurrently, so an implementation may only
+// write per-slot destinations.
+class SlotVisitor {
+ public:
+  virtual void BeforeStep(const Environment& env, int32_t slot) = 0;
+
+ protected:
+  ~SlotVisitor() = default;
+};
+
 class EnvBatch {
  public:
   EnvBatch(const Setting& setting, const EnvBatchOptions& options);
@@ -53,7 +65,8 @@ class EnvBatch {
   // Starts episodes 0 .. B-1 in the slots.
   Status Reset();
   // actions: (B) a candidate index per slot, 0 <= actions[b] < env(b).candidates().n.
-  Status Step(const int32_t* actions);
+  // before_step (optional): called for every slot just before it steps (SlotVisitor).
+  Status Step(const int32_t* actions, SlotVisitor* before_step = nullptr);
   // Rebuilds every slot exactly: slot b plays its episode_count[b]-th episode (id b + k * B)
   // with actions[b] already taken (a checkpoint of in-flight episodes). Finished-episode records
   // are cleared.
@@ -78,7 +91,7 @@ class EnvBatch {
 
  private:
   Status ResetSlot(int32_t b, int64_t episode_id, Workspace& ws);
-  void StepSlot(int32_t b, int32_t action, Workspace& ws);
+  void StepSlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step);
   void WriteObservations();
   Workspace& ThreadWorkspace();
   Status CollectStatus();

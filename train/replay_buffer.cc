@@ -34,7 +34,7 @@ void AllocateColumn(std::vector<T>* v, int64_t n) {
 }  // namespace
 
 ReplayBuffer::ReplayBuffer(const Size3& bin, const ReplayCapacity& cap) : bin_(bin), cap_(cap) {
-  const int64_t t = cap.transitions, b = cap.boxes, c = cap.candidates;
+  const int64_t t = cap.transitions;
   AllocateColumn(&episode_id_, t);
   for (auto* v : {&step_, &action_, &heuristic_action_, &num_boxes_, &num_cands_})
     AllocateColumn(v, t);
@@ -42,107 +42,136 @@ ReplayBuffer::ReplayBuffer(const Size3& bin, const ReplayCapacity& cap) : bin_(b
   AllocateColumn(&done_, t);
   AllocateColumn(&placement_, t);
   AllocateColumn(&item_, t);
-  AllocateColumn(&box_begin_, t);
-  AllocateColumn(&cand_begin_, t);
-  for (auto* v :
-       {&pools_.box_x, &pools_.box_y, &pools_.box_z, &pools_.box_l, &pools_.box_w, &pools_.box_h})
-    AllocateColumn(v, b);
-  AllocateColumn(&pools_.box_density, b);
-  for (auto* v : {&pools_.cand_x, &pools_.cand_y, &pools_.cand_z, &pools_.cand_l, &pools_.cand_w,
-                  &pools_.cand_h})
-    AllocateColumn(v, c);
-  AllocateColumn(&pools_.cand_orientation, c);
-  AllocateColumn(&pools_.cand_support, c);
-  AllocateColumn(&pools_.cand_gap, c);
+  for (auto* v : {&box_begin_, &cand_begin_, &block_begin_}) AllocateColumn(v, t);
+  // StateBlock::Bytes(k, m) <= 28 k + 33 m + 3 for every transition.
+  AllocateColumn(&arena_, 28 * cap.boxes + 33 * cap.candidates + 3 * t);
 }
 
 void ReplayBuffer::Clear() {
-  n_ = nb_ = nc_ = 0;
+  n_ = nb_ = nc_ = arena_used_ = 0;
   episodes_.clear();
+}
+
+Status ReplayBuffer::PrepareAppend(const rollout::EnvBatch& batch, const int32_t* actions,
+                                   const float* values, const float* log_probs,
+                                   const int32_t* heuristic_actions) {
+  const int32_t n = batch.size();
+  AppendJob& j = job_;
+  // Row offsets of every slot. The batch's observation, written by its last Reset / Step, already
+  // holds them (a prefix sum over the slots' box and candidate counts); otherwise one serial pass.
+  const rollout::BatchObservation& obs = batch.observation();
+  const bool have_layout = batch.options().write_observations && obs.num_states == n;
+  j.box_off = obs.box_offsets.data();
+  j.cand_off = obs.cand_offsets.data();
+  if (!have_layout) {
+    j.own_box_off.resize(n + 1);
+    j.own_cand_off.resize(n + 1);
+    int32_t nb = 0, nc = 0;
+    for (int32_t b = 0; b < n; ++b) {
+      j.own_box_off[b] = nb;
+      j.own_cand_off[b] = nc;
+      nb += batch.env(b).num_packed();
+      nc += batch.env(b).candidates().n;
+    }
+    j.own_box_off[n] = nb;
+    j.own_cand_off[n] = nc;
+    j.box_off = j.own_box_off.data();
+    j.cand_off = j.own_cand_off.data();
+  }
+  const int64_t need_boxes = j.box_off[n], need_cands = j.cand_off[n];
+  if (n_ + n > cap_.transitions || nb_ + need_boxes > cap_.boxes ||
+      nc_ + need_cands > cap_.candidates)
+    return CapacityExceeded("replay buffer full (" + std::to_string(n_) + " transitions of " +
+                            std::to_string(cap_.transitions) + "); raise replay.capacity");
+  // Slot b's block starts after the blocks of slots 0..b-1, whose sizes follow from the row
+  // offsets: 28 bytes per box, 32 per candidate, and each slot's orientation bytes padded to 4
+  // (pad_before[b]: the padded orientation bytes of the slots before b, one serial pass).
+  j.pad_before.resize(n + 1);
+  j.pad_before[0] = 0;
+  for (int32_t b = 0; b < n; ++b) {
+    const int64_t m = j.cand_off[b + 1] - j.cand_off[b];
+    j.pad_before[b + 1] = j.pad_before[b] + ((m + 3) & ~int64_t{3});
+  }
+  const int64_t need_bytes = 28 * need_boxes + 32 * need_cands + j.pad_before[n];
+  PACKTREE_CHECK(arena_used_ + need_bytes <= static_cast<int64_t>(arena_.size()));
+  j.first = n_;
+  j.box0 = nb_;
+  j.cand0 = nc_;
+  j.arena0 = arena_used_;
+  j.batch = &batch;
+  j.actions = actions;
+  j.values = values;
+  j.log_probs = log_probs;
+  j.heuristic_actions = heuristic_actions;
+  n_ += n;
+  nb_ += need_boxes;
+  nc_ += need_cands;
+  arena_used_ += need_bytes;
+  return Status::Ok();
+}
+
+void ReplayBuffer::WriteSlot(const Environment& env, int32_t b) {
+  const AppendJob& j = job_;
+  const rollout::StateView v = rollout::View(env);
+  const int64_t t = j.first + b;
+  PACKTREE_CHECK(v.num_boxes == j.box_off[b + 1] - j.box_off[b] &&
+                 v.num_candidates == j.cand_off[b + 1] - j.cand_off[b]);
+  episode_id_[t] = j.batch->episode_id(b);
+  step_[t] = env.item_index();
+  const int32_t a = j.actions[b];
+  action_[t] = a;
+  heuristic_action_[t] = j.heuristic_actions ? j.heuristic_actions[b] : -1;
+  value_[t] = j.values ? j.values[b] : 0.0f;
+  log_prob_[t] = j.log_probs ? j.log_probs[b] : 0.0f;
+  reward_[t] = 0.0f;
+  done_[t] = 0;
+  // An action out of range fails the step (EnvBatch::Step's status); store no placement for it.
+  placement_[t] = a >= 0 && a < v.num_candidates ? Box3{v.cand_x[a], v.cand_y[a], v.cand_z[a],
+                                                        v.cand_l[a], v.cand_w[a], v.cand_h[a]}
+                                                 : Box3{};
+  item_[t] = v.item;
+  num_boxes_[t] = v.num_boxes;
+  num_cands_[t] = v.num_candidates;
+  box_begin_[t] = j.box0 + j.box_off[b];
+  cand_begin_[t] = j.cand0 + j.cand_off[b];
+  const int64_t block =
+      j.arena0 + 28 * int64_t{j.box_off[b]} + 32 * int64_t{j.cand_off[b]} + j.pad_before[b];
+  block_begin_[t] = block;
+  StateBlock::Write(v, arena_.data() + block);
 }
 
 StatusOr<int64_t> ReplayBuffer::AppendFromBatch(const rollout::EnvBatch& batch,
                                                 const int32_t* actions, const float* values,
                                                 const float* log_probs,
                                                 const int32_t* heuristic_actions) {
-  const int32_t n = batch.size();
-  // Row offsets of every slot. The batch's observation, written by its last Reset / Step, already
-  // holds them (a prefix sum over the slots' box and candidate counts); otherwise one serial pass.
-  const rollout::BatchObservation& obs = batch.observation();
-  const bool have_layout = batch.options().write_observations && obs.num_states == n;
-  std::vector<int32_t> own_box_offsets, own_cand_offsets;  // not thread_local: read by the tasks
-  const int32_t* box_off = obs.box_offsets.data();
-  const int32_t* cand_off = obs.cand_offsets.data();
-  if (!have_layout) {
-    own_box_offsets.resize(n + 1);
-    own_cand_offsets.resize(n + 1);
-    int32_t nb = 0, nc = 0;
-    for (int32_t b = 0; b < n; ++b) {
-      own_box_offsets[b] = nb;
-      own_cand_offsets[b] = nc;
-      nb += batch.env(b).num_packed();
-      nc += batch.env(b).candidates().n;
-    }
-    own_box_offsets[n] = nb;
-    own_cand_offsets[n] = nc;
-    box_off = own_box_offsets.data();
-    cand_off = own_cand_offsets.data();
-  }
-  const int64_t need_boxes = box_off[n], need_cands = cand_off[n];
-  if (n_ + n > cap_.transitions || nb_ + need_boxes > cap_.boxes ||
-      nc_ + need_cands > cap_.candidates)
-    return CapacityExceeded("replay buffer full (" + std::to_string(n_) + " transitions of " +
-                            std::to_string(cap_.transitions) + "); raise replay.capacity");
-  const int64_t first = n_, box0 = nb_, cand0 = nc_;
-  n_ += n;
-  nb_ += need_boxes;
-  nc_ += need_cands;
+  PACKTREE_RETURN_IF_ERROR(PrepareAppend(batch, actions, values, log_probs, heuristic_actions));
   // Every slot's rows in parallel: one pass, disjoint destinations.
-  tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, n, 64), [&](const tbb::blocked_range<int32_t>& r) {
-        for (int32_t b = r.begin(); b < r.end(); ++b) {
-          const Environment& env = batch.env(b);
-          const rollout::StateView v = rollout::View(env);
-          const int64_t t = first + b;
-          const int64_t bb = box0 + box_off[b], cb = cand0 + cand_off[b];
-          PACKTREE_CHECK(v.num_boxes == box_off[b + 1] - box_off[b] &&
-                         v.num_candidates == cand_off[b + 1] - cand_off[b]);
-          episode_id_[t] = batch.episode_id(b);
-          step_[t] = env.item_index();
-          action_[t] = actions[b];
-          heuristic_action_[t] = heuristic_actions ? heuristic_actions[b] : -1;
-          value_[t] = values ? values[b] : 0.0f;
-          log_prob_[t] = log_probs ? log_probs[b] : 0.0f;
-          reward_[t] = 0.0f;
-          done_[t] = 0;
-          const int32_t a = actions[b];
-          placement_[t] = {v.cand_x[a], v.cand_y[a], v.cand_z[a],
-                           v.cand_l[a], v.cand_w[a], v.cand_h[a]};
-          item_[t] = v.item;
-          num_boxes_[t] = v.num_boxes;
-          num_cands_[t] = v.num_candidates;
-          box_begin_[t] = bb;
-          cand_begin_[t] = cb;
-          const size_t k = static_cast<size_t>(v.num_boxes),
-                       m = static_cast<size_t>(v.num_candidates);
-          std::memcpy(pools_.box_x.data() + bb, v.box_x, k * sizeof(int32_t));
-          std::memcpy(pools_.box_y.data() + bb, v.box_y, k * sizeof(int32_t));
-          std::memcpy(pools_.box_z.data() + bb, v.box_z, k * sizeof(int32_t));
-          std::memcpy(pools_.box_l.data() + bb, v.box_l, k * sizeof(int32_t));
-          std::memcpy(pools_.box_w.data() + bb, v.box_w, k * sizeof(int32_t));
-          std::memcpy(pools_.box_h.data() + bb, v.box_h, k * sizeof(int32_t));
-          std::memcpy(pools_.box_density.data() + bb, v.box_density, k * sizeof(float));
-          std::memcpy(pools_.cand_x.data() + cb, v.cand_x, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_y.data() + cb, v.cand_y, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_z.data() + cb, v.cand_z, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_l.data() + cb, v.cand_l, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_w.data() + cb, v.cand_w, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_h.data() + cb, v.cand_h, m * sizeof(int32_t));
-          std::memcpy(pools_.cand_orientation.data() + cb, v.cand_orientation, m * sizeof(int8_t));
-          std::memcpy(pools_.cand_support.data() + cb, v.cand_support, m * sizeof(float));
-          std::memcpy(pools_.cand_gap.data() + cb, v.cand_gap, m * sizeof(float));
-        }
-      });
+  tbb::parallel_for(tbb::blocked_range<int32_t>(0, batch.size(), 64),
+                    [&](const tbb::blocked_range<int32_t>& r) {
+                      for (int32_t b = r.begin(); b < r.end(); ++b) WriteSlot(batch.env(b), b);
+                    });
+  return job_.first;
+}
+
+StatusOr<int64_t> ReplayBuffer::AppendAndStep(rollout::EnvBatch& batch, const int32_t* actions,
+                                              const float* values, const float* log_probs,
+                                              const int32_t* heuristic_actions) {
+  const int64_t n0 = n_, nb0 = nb_, nc0 = nc_, arena0 = arena_used_;
+  PACKTREE_RETURN_IF_ERROR(PrepareAppend(batch, actions, values, log_probs, heuristic_actions));
+  struct Visitor final : rollout::SlotVisitor {
+    ReplayBuffer* buffer;
+    void BeforeStep(const Environment& env, int32_t slot) override { buffer->WriteSlot(env, slot); }
+  } visitor;
+  visitor.buffer = this;
+  const int64_t first = job_.first;
+  if (Status st = batch.Step(actions, &visitor); !st.ok()) {
+    n_ = n0;  // the failed step's transitions are not kept
+    nb_ = nb0;
+    nc_ = nc0;
+    arena_used_ = arena0;
+    return st;
+  }
+  SetOutcomes(first, batch.size(), batch.rewards(), batch.dones());
   return first;
 }
 
@@ -153,34 +182,57 @@ void ReplayBuffer::SetOutcomes(int64_t first, int32_t count, const float* reward
   std::copy_n(dones, count, done_.begin() + first);
 }
 
-rollout::StateView ReplayPools::StateAt(int64_t box_begin, int32_t num_boxes, int64_t cand_begin,
-                                        int32_t num_candidates, const Item& item) const {
+namespace {
+template <class T>
+unsigned char* Put(unsigned char* p, const T* src, int32_t count) {
+  std::memcpy(p, src, static_cast<size_t>(count) * sizeof(T));
+  return p + static_cast<size_t>(count) * sizeof(T);
+}
+}  // namespace
+
+void StateBlock::Write(const rollout::StateView& v, unsigned char* p) {
+  const int32_t k = v.num_boxes, m = v.num_candidates;
+  for (const int32_t* c : {v.box_x, v.box_y, v.box_z, v.box_l, v.box_w, v.box_h}) p = Put(p, c, k);
+  p = Put(p, v.box_density, k);
+  for (const int32_t* c : {v.cand_x, v.cand_y, v.cand_z, v.cand_l, v.cand_w, v.cand_h})
+    p = Put(p, c, m);
+  p = Put(p, v.cand_support, m);
+  p = Put(p, v.cand_gap, m);
+  p = Put(p, v.cand_orientation, m);
+  std::memset(p, 0, static_cast<size_t>(((m + 3) & ~3) - m));  // the padding: same bytes always
+}
+
+rollout::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m,
+                                    const Item& item) {
   rollout::StateView v;
-  const int64_t b = box_begin, c = cand_begin;
-  v.num_boxes = num_boxes;
-  v.box_x = box_x.data() + b;
-  v.box_y = box_y.data() + b;
-  v.box_z = box_z.data() + b;
-  v.box_l = box_l.data() + b;
-  v.box_w = box_w.data() + b;
-  v.box_h = box_h.data() + b;
-  v.box_density = box_density.data() + b;
-  v.num_candidates = num_candidates;
-  v.cand_x = cand_x.data() + c;
-  v.cand_y = cand_y.data() + c;
-  v.cand_z = cand_z.data() + c;
-  v.cand_l = cand_l.data() + c;
-  v.cand_w = cand_w.data() + c;
-  v.cand_h = cand_h.data() + c;
-  v.cand_orientation = cand_orientation.data() + c;
-  v.cand_support = cand_support.data() + c;
-  v.cand_gap = cand_gap.data() + c;
+  // The block was written by memcpy into the byte arena, which creates the int32 and float
+  // objects there (C++20 implicit object creation); every column starts 4-byte aligned.
+  const auto* i32 = reinterpret_cast<const int32_t*>(p);
+  v.num_boxes = k;
+  v.box_x = i32;
+  v.box_y = i32 + k;
+  v.box_z = i32 + 2 * k;
+  v.box_l = i32 + 3 * k;
+  v.box_w = i32 + 4 * k;
+  v.box_h = i32 + 5 * k;
+  v.box_density = reinterpret_cast<const float*>(i32 + 6 * k);
+  const int32_t* c = i32 + 7 * k;
+  v.num_candidates = m;
+  v.cand_x = c;
+  v.cand_y = c + m;
+  v.cand_z = c + 2 * m;
+  v.cand_l = c + 3 * m;
+  v.cand_w = c + 4 * m;
+  v.cand_h = c + 5 * m;
+  v.cand_support = reinterpret_cast<const float*>(c + 6 * m);
+  v.cand_gap = reinterpret_cast<const float*>(c + 7 * m);
+  v.cand_orientation = reinterpret_cast<const int8_t*>(c + 8 * m);
   v.item = item;
   return v;
 }
 
 rollout::StateView ReplayBuffer::View(int64_t t) const {
-  return pools_.StateAt(box_begin_[t], num_boxes_[t], cand_begin_[t], num_cands_[t], item_[t]);
+  return StateBlock::View(arena_.data() + block_begin_[t], num_boxes_[t], num_cands_[t], item_[t]);
 }
 
 void ReplayBuffer::LayoutGather(const int64_t* indices, int32_t n,

@@ -4,9 +4,12 @@
 // records. Appends are from one thread; reads (Gather) may run on many.
 //
 // Storage is ragged: transition t's boxes are rows [box_begin[t], box_begin[t] + num_boxes[t])
-// of the box pool, its candidates rows [cand_begin[t], ...) of the candidate pool. Capacity is
-// fixed at construction; when full, Append returns kCapacityExceeded (a trainer Clear()s it
-// between PPO iterations; the HDF5 writer persists it before).
+// of a logical box pool, its candidates rows [cand_begin[t], ...) of a logical candidate pool
+// (the row numbers the HDF5 file stores). In RAM, each transition's rows are one contiguous
+// block of an arena (its columns one after another, StateBlock below), so that gathering a
+// random transition reads one run of memory instead of 16 short runs in 16 column arrays.
+// Capacity is fixed at construction; when full, Append returns kCapacityExceeded (a trainer
+// Clear()s it between PPO iterations; the HDF5 writer persists it before).
 #pragma once
 
 #include <cstdint>
@@ -36,19 +39,15 @@ struct EpisodeRecord {
   double episode_return = 0.0;
 };
 
-// The box and candidate pools: columns of rows that the transitions index (ReplayBuffer's in RAM,
-// ReplayData's read from a file, train/replay_io.h). Units: docs/replay_format.md.
-struct ReplayPools {
-  std::vector<int32_t> box_x, box_y, box_z, box_l, box_w, box_h;        // (box rows)
-  std::vector<float> box_density;                                       // (box rows)
-  std::vector<int32_t> cand_x, cand_y, cand_z, cand_l, cand_w, cand_h;  // (candidate rows)
-  std::vector<int8_t> cand_orientation;                                 // (candidate rows)
-  std::vector<float> cand_support, cand_gap;  // (candidate rows) fit descriptors
-
-  // The raw state whose boxes are rows [box_begin, box_begin + num_boxes) and whose candidates
-  // are rows [cand_begin, cand_begin + num_candidates), for rollout::WriteStateRows.
-  rollout::StateView StateAt(int64_t box_begin, int32_t num_boxes, int64_t cand_begin,
-                             int32_t num_candidates, const Item& item) const;
+// One transition's rows in the arena, column after column: box x y z l w h (int32) and density
+// (float) of its k boxes, then candidate x y z l w h (int32), support and gap (float) and
+// orientation (int8) of its m candidates, padded to 4 bytes.
+struct StateBlock {
+  static constexpr int64_t Bytes(int64_t k, int64_t m) { return 28 * k + 32 * m + ((m + 3) & ~3); }
+  // A view of the block at `p` (4-byte aligned) holding k boxes and m candidates.
+  static rollout::StateView View(const unsigned char* p, int32_t k, int32_t m, const Item& item);
+  // Copies a state into the block at `p` (StateBlock::Bytes(v.num_boxes, v.num_candidates)).
+  static void Write(const rollout::StateView& v, unsigned char* p);
 };
 
 class ReplayBuffer {
@@ -67,6 +66,13 @@ class ReplayBuffer {
   StatusOr<int64_t> AppendFromBatch(const rollout::EnvBatch& batch, const int32_t* actions,
                                     const float* values, const float* log_probs,
                                     const int32_t* heuristic_actions);
+  // The same append fused into the step: batch.Step(actions) with every slot's rows copied inside
+  // the step's parallel loop just before the slot steps (rollout::SlotVisitor), while its state
+  // is in that thread's cache, then SetOutcomes with the step's rewards and dones. The buffer
+  // ends up identical to AppendFromBatch + Step + SetOutcomes (tested). Returns the first index.
+  StatusOr<int64_t> AppendAndStep(rollout::EnvBatch& batch, const int32_t* actions,
+                                  const float* values, const float* log_probs,
+                                  const int32_t* heuristic_actions);
   void SetOutcomes(int64_t first, int32_t count, const float* rewards, const uint8_t* dones);
   void AddEpisode(const EpisodeRecord& record) { episodes_.push_back(record); }
 
@@ -102,30 +108,30 @@ class ReplayBuffer {
   const std::vector<int32_t>& num_candidates() const { return num_cands_; }
   const std::vector<int64_t>& box_begin() const { return box_begin_; }
   const std::vector<int64_t>& cand_begin() const { return cand_begin_; }
-  // ---- pools ----
+  // ---- pools (logical rows; each transition's rows are read through View) ----
   int64_t box_rows() const { return nb_; }
   int64_t cand_rows() const { return nc_; }
-  const std::vector<int32_t>& box_x() const { return pools_.box_x; }  // likewise y z l w h
-  const std::vector<int32_t>& box_y() const { return pools_.box_y; }
-  const std::vector<int32_t>& box_z() const { return pools_.box_z; }
-  const std::vector<int32_t>& box_l() const { return pools_.box_l; }
-  const std::vector<int32_t>& box_w() const { return pools_.box_w; }
-  const std::vector<int32_t>& box_h() const { return pools_.box_h; }
-  const std::vector<float>& box_density() const { return pools_.box_density; }
-  const std::vector<int32_t>& cand_x() const { return pools_.cand_x; }
-  const std::vector<int32_t>& cand_y() const { return pools_.cand_y; }
-  const std::vector<int32_t>& cand_z() const { return pools_.cand_z; }
-  const std::vector<int32_t>& cand_l() const { return pools_.cand_l; }
-  const std::vector<int32_t>& cand_w() const { return pools_.cand_w; }
-  const std::vector<int32_t>& cand_h() const { return pools_.cand_h; }
-  const std::vector<int8_t>& cand_orientation() const { return pools_.cand_orientation; }
-  const std::vector<float>& cand_support() const { return pools_.cand_support; }
-  const std::vector<float>& cand_gap() const { return pools_.cand_gap; }
   const std::vector<EpisodeRecord>& episodes() const { return episodes_; }
 
   rollout::StateView View(int64_t t) const;
 
  private:
+  // The append in progress: where slot b's rows go (set by PrepareAppend, read by WriteSlot).
+  struct AppendJob {
+    const rollout::EnvBatch* batch = nullptr;
+    const int32_t *actions = nullptr, *heuristic_actions = nullptr;
+    const float *values = nullptr, *log_probs = nullptr;
+    const int32_t *box_off = nullptr, *cand_off = nullptr;  // (B + 1) row offsets of the slots
+    std::vector<int32_t> own_box_off, own_cand_off;  // when the batch has no observation layout
+    std::vector<int64_t> pad_before;  // (B + 1) padded orientation bytes of the slots before b
+    int64_t first = 0, box0 = 0, cand0 = 0, arena0 = 0;
+  };
+  // Checks the capacity, reserves the rows of every slot of `batch` and fills job_.
+  Status PrepareAppend(const rollout::EnvBatch& batch, const int32_t* actions, const float* values,
+                       const float* log_probs, const int32_t* heuristic_actions);
+  // Copies slot b of the prepared append (thread-safe across slots).
+  void WriteSlot(const Environment& env, int32_t b);
+
   // Sets out's offsets for transitions indices[0..n) (rollout::LayoutObservation).
   void LayoutGather(const int64_t* indices, int32_t n, rollout::BatchObservation* out) const;
 
@@ -140,7 +146,10 @@ class ReplayBuffer {
   std::vector<Item> item_;
   std::vector<int32_t> num_boxes_, num_cands_;
   std::vector<int64_t> box_begin_, cand_begin_;
-  ReplayPools pools_;  // (capacity.boxes / capacity.candidates rows)
+  std::vector<int64_t> block_begin_;  // (n) byte offset of each transition's StateBlock
+  int64_t arena_used_ = 0;
+  std::vector<unsigned char> arena_;  // the StateBlocks, in append order
+  AppendJob job_;
   std::vector<EpisodeRecord> episodes_;
 };
 

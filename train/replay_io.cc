@@ -581,22 +581,32 @@ Status ReplayWriter::Append(const ReplayBuffer& buf, int64_t first_transition,
   AppendBytes(k.bytes[kBoxBegin], box_begin.data(), t);
   AppendBytes(k.bytes[kCandBegin], cand_begin.data(), t);
 
-  AppendBytes(k.bytes[kBoxX], buf.box_x().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxY], buf.box_y().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxZ], buf.box_z().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxL], buf.box_l().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxW], buf.box_w().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxH], buf.box_h().data() + box_from, nb);
-  AppendBytes(k.bytes[kBoxDensity], buf.box_density().data() + box_from, nb);
-  AppendBytes(k.bytes[kCandX], buf.cand_x().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandY], buf.cand_y().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandZ], buf.cand_z().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandL], buf.cand_l().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandW], buf.cand_w().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandH], buf.cand_h().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandOrientation], buf.cand_orientation().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandSupport], buf.cand_support().data() + cand_from, nc);
-  AppendBytes(k.bytes[kCandGap], buf.cand_gap().data() + cand_from, nc);
+  // The pools, column by column from each transition's block (ReplayBuffer::View).
+  constexpr int kBoxColumns[] = {kBoxX, kBoxY, kBoxZ, kBoxL, kBoxW, kBoxH, kBoxDensity};
+  constexpr int kCandColumns[] = {kCandX, kCandY,           kCandZ,       kCandL,  kCandW,
+                                  kCandH, kCandOrientation, kCandSupport, kCandGap};
+  for (int c : kBoxColumns) k.bytes[c].reserve(static_cast<size_t>(nb) * 4);
+  for (int c : kCandColumns) k.bytes[c].reserve(static_cast<size_t>(nc) * 4);
+  for (int64_t i = 0; i < t; ++i) {
+    const rollout::StateView v = buf.View(f + i);
+    const int32_t q = v.num_boxes, r = v.num_candidates;
+    AppendBytes(k.bytes[kBoxX], v.box_x, q);
+    AppendBytes(k.bytes[kBoxY], v.box_y, q);
+    AppendBytes(k.bytes[kBoxZ], v.box_z, q);
+    AppendBytes(k.bytes[kBoxL], v.box_l, q);
+    AppendBytes(k.bytes[kBoxW], v.box_w, q);
+    AppendBytes(k.bytes[kBoxH], v.box_h, q);
+    AppendBytes(k.bytes[kBoxDensity], v.box_density, q);
+    AppendBytes(k.bytes[kCandX], v.cand_x, r);
+    AppendBytes(k.bytes[kCandY], v.cand_y, r);
+    AppendBytes(k.bytes[kCandZ], v.cand_z, r);
+    AppendBytes(k.bytes[kCandL], v.cand_l, r);
+    AppendBytes(k.bytes[kCandW], v.cand_w, r);
+    AppendBytes(k.bytes[kCandH], v.cand_h, r);
+    AppendBytes(k.bytes[kCandOrientation], v.cand_orientation, r);
+    AppendBytes(k.bytes[kCandSupport], v.cand_support, r);
+    AppendBytes(k.bytes[kCandGap], v.cand_gap, r);
+  }
 
   for (int64_t e = first_episode; e < num_episodes; ++e) {
     const EpisodeRecord& r = buf.episodes()[e];
@@ -813,7 +823,28 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
 }
 
 rollout::StateView ReplayData::View(int64_t t) const {
-  return StateAt(box_begin[t], num_boxes[t], cand_begin[t], num_candidates[t], item[t]);
+  rollout::StateView v;
+  const int64_t b = box_begin[t], c = cand_begin[t];
+  v.num_boxes = num_boxes[t];
+  v.box_x = box_x.data() + b;
+  v.box_y = box_y.data() + b;
+  v.box_z = box_z.data() + b;
+  v.box_l = box_l.data() + b;
+  v.box_w = box_w.data() + b;
+  v.box_h = box_h.data() + b;
+  v.box_density = box_density.data() + b;
+  v.num_candidates = num_candidates[t];
+  v.cand_x = cand_x.data() + c;
+  v.cand_y = cand_y.data() + c;
+  v.cand_z = cand_z.data() + c;
+  v.cand_l = cand_l.data() + c;
+  v.cand_w = cand_w.data() + c;
+  v.cand_h = cand_h.data() + c;
+  v.cand_orientation = cand_orientation.data() + c;
+  v.cand_support = cand_support.data() + c;
+  v.cand_gap = cand_gap.data() + c;
+  v.item = item[t];
+  return v;
 }
 
 // ---------------------------------------------------------------------------------------------

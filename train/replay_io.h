@@ -92,6 +92,16 @@ class ReplayWriter {
   std::unique_ptr<Impl> impl_;
 };
 
+// The box and candidate pools of a replay file: columns of rows that the transitions index.
+// Units: docs/replay_format.md.
+struct ReplayPools {
+  std::vector<int32_t> box_x, box_y, box_z, box_l, box_w, box_h;        // (box rows)
+  std::vector<float> box_density;                                       // (box rows)
+  std::vector<int32_t> cand_x, cand_y, cand_z, cand_l, cand_w, cand_h;  // (candidate rows)
+  std::vector<int8_t> cand_orientation;                                 // (candidate rows)
+  std::vector<float> cand_support, cand_gap;  // (candidate rows) fit descriptors
+};
+
 // The content of a replay file: the ReplayBuffer's columns and pools, as of the last commit.
 // The pools (box_x ... cand_gap) are the ReplayPools fields.
 struct ReplayData : ReplayPools {

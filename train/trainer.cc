@@ -171,12 +171,12 @@ Status Trainer::Rollout() {
       }
       slot_actions_[b].push_back(actions_[b]);
     }
-    PACKTREE_ASSIGN_OR_RETURN(
-        int64_t first,
-        replay_->AppendFromBatch(*env_, actions_.data(), values_.data(), chosen_log_probs_.data(),
-                                 heuristic_actions_.data()));
-    PACKTREE_RETURN_IF_ERROR(env_->Step(actions_.data()));
-    replay_->SetOutcomes(first, n, env_->rewards(), env_->dones());
+    // The append runs inside the step's parallel loop (ReplayBuffer::AppendAndStep).
+    PACKTREE_RETURN_IF_ERROR(replay_
+                                 ->AppendAndStep(*env_, actions_.data(), values_.data(),
+                                                 chosen_log_probs_.data(),
+                                                 heuristic_actions_.data())
+                                 .status());
     for (int32_t b = 0; b < n; ++b)
       if (env_->dones()[b]) slot_actions_[b].clear();
     for (const auto& f : env_->TakeFinished()) {

@@ -227,7 +227,11 @@ BENCHMARK(BM_RolloutAppend)
 // The same comparison on one EnvBatch, alternating steps without and with the append, so both
 // see the same load on a shared machine; counters: wall ms per batch step of each kind and the
 // slowdown in percent. (Appending reads the states only, so the episodes evolve identically.)
+// Arg 0: AppendFromBatch, then Step (two parallel passes); arg 1: AppendAndStep (the copy fused
+// into the step's parallel loop, what the trainer runs); arg 2: the control, both kinds plain
+// steps (an A/A run: its slowdown is the bias of the pairing itself, i.e. the noise floor).
 void BM_RolloutAppendPaired(benchmark::State& bm) {
+  const bool fused = bm.range(0) == 1, control = bm.range(0) == 2;
   const Setting s = *NamedSetting("pct-s2");
   const int32_t batch = 4096;
   rollout::EnvBatchOptions o;
@@ -253,19 +257,20 @@ void BM_RolloutAppendPaired(benchmark::State& bm) {
     for (int append = 0; append < 2; ++append) {
       const auto t0 = Clock::now();
       PACKTREE_CHECK(policy.Act(env, actions.data()).ok());
-      int64_t first = -1;
-      if (append) {
-        StatusOr<int64_t> at =
+      if (append && buffer.size() + batch > cap.transitions) buffer.Clear();
+      if (append && control) {
+        PACKTREE_CHECK(env.Step(actions.data()).ok());
+      } else if (append && fused) {
+        PACKTREE_CHECK(buffer.AppendAndStep(env, actions.data(), nullptr, nullptr, nullptr).ok());
+      } else if (append) {
+        StatusOr<int64_t> first =
             buffer.AppendFromBatch(env, actions.data(), nullptr, nullptr, nullptr);
-        if (!at.ok()) {
-          buffer.Clear();
-          at = buffer.AppendFromBatch(env, actions.data(), nullptr, nullptr, nullptr);
-        }
-        first = *at;
+        PACKTREE_CHECK(first.ok() && env.Step(actions.data()).ok());
+        buffer.SetOutcomes(*first, batch, env.rewards(), env.dones());
+      } else {
+        PACKTREE_CHECK(env.Step(actions.data()).ok());
       }
-      PACKTREE_CHECK(env.Step(actions.data()).ok());
       if (append) {
-        buffer.SetOutcomes(first, batch, env.rewards(), env.dones());
         for (const auto& e : env.TakeFinished())
           buffer.AddEpisode({e.episode_id, 5, e.utilization, e.num_packed, e.episode_return});
       } else {
@@ -281,7 +286,13 @@ void BM_RolloutAppendPaired(benchmark::State& bm) {
   bm.counters["append_ms"] = with_append / pairs;
   bm.counters["slowdown_pct"] = 100.0 * (with_append - plain) / plain;
 }
-BENCHMARK(BM_RolloutAppendPaired)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+BENCHMARK(BM_RolloutAppendPaired)
+    ->Arg(0)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(4.0);
 
 // AppendFromBatch alone: the (parallel) copy of B = 4,096 mid-episode pct-s2 states into the buffer
 // (the buffer is cleared when full, outside the timing).

@@ -57,6 +57,25 @@ void ExpectSameTransition(const ReplayData& d, int64_t t, const ReplayBuffer& b,
   }
 }
 
+// Two raw states hold the same rows, every column compared.
+void ExpectSameState(const rollout::StateView& x, const rollout::StateView& y) {
+  ASSERT_EQ(x.num_boxes, y.num_boxes);
+  ASSERT_EQ(x.num_candidates, y.num_candidates);
+  EXPECT_EQ(x.item, y.item);
+  for (int32_t i = 0; i < x.num_boxes; ++i) {
+    ASSERT_EQ((Box3{x.box_x[i], x.box_y[i], x.box_z[i], x.box_l[i], x.box_w[i], x.box_h[i]}),
+              (Box3{y.box_x[i], y.box_y[i], y.box_z[i], y.box_l[i], y.box_w[i], y.box_h[i]}));
+    ASSERT_EQ(x.box_density[i], y.box_density[i]);
+  }
+  for (int32_t i = 0; i < x.num_candidates; ++i) {
+    ASSERT_EQ((Box3{x.cand_x[i], x.cand_y[i], x.cand_z[i], x.cand_l[i], x.cand_w[i], x.cand_h[i]}),
+              (Box3{y.cand_x[i], y.cand_y[i], y.cand_z[i], y.cand_l[i], y.cand_w[i], y.cand_h[i]}));
+    ASSERT_EQ(x.cand_orientation[i], y.cand_orientation[i]);
+    ASSERT_EQ(x.cand_support[i], y.cand_support[i]);
+    ASSERT_EQ(x.cand_gap[i], y.cand_gap[i]);
+  }
+}
+
 StatusOr<RandomRun> SmallRun(bool parallel = false) {
   RandomRunOptions o;
   o.setting = "pct-s1";
@@ -244,25 +263,53 @@ TEST(ReplayBuffer, ShuffledMinibatchesAreSeeded) {
   for (int64_t i = 0; i < run->buffer->size(); ++i) ASSERT_EQ(all[i], i);
 }
 
+// Two buffers hold the same transitions, every column and every row compared.
+void ExpectSameBuffer(const ReplayBuffer& x, const ReplayBuffer& y) {
+  ASSERT_EQ(x.size(), y.size());
+  ASSERT_EQ(x.box_rows(), y.box_rows());
+  ASSERT_EQ(x.cand_rows(), y.cand_rows());
+  EXPECT_EQ(x.episode_id(), y.episode_id());
+  EXPECT_EQ(x.step(), y.step());
+  EXPECT_EQ(x.action(), y.action());
+  EXPECT_EQ(x.heuristic_action(), y.heuristic_action());
+  EXPECT_EQ(x.reward(), y.reward());
+  EXPECT_EQ(x.done(), y.done());
+  EXPECT_EQ(x.value(), y.value());
+  EXPECT_EQ(x.log_prob(), y.log_prob());
+  EXPECT_EQ(x.placement(), y.placement());
+  EXPECT_EQ(x.item(), y.item());
+  EXPECT_EQ(x.num_boxes(), y.num_boxes());
+  EXPECT_EQ(x.num_candidates(), y.num_candidates());
+  EXPECT_EQ(x.box_begin(), y.box_begin());
+  EXPECT_EQ(x.cand_begin(), y.cand_begin());
+  for (int64_t t = 0; t < x.size(); ++t) {
+    SCOPED_TRACE("transition " + std::to_string(t));
+    ExpectSameState(x.View(t), y.View(t));
+  }
+}
+
 // AppendFromBatch takes the row offsets from the batch's observation layout when the batch
-// writes observations, and counts them itself otherwise: both give the same buffer.
-TEST(ReplayBuffer, AppendWithAndWithoutTheObservationLayoutAgree) {
+// writes observations, and counts them itself otherwise; AppendAndStep copies the slots inside
+// the step. All three give the same buffer, and the stored blocks are the environments' states.
+TEST(ReplayBuffer, AppendWithAndWithoutTheObservationLayoutAndFusedAgree) {
   const Setting s = *NamedSetting("pct-s1");
-  const int32_t batch = 12, steps = 40;
+  // More slots than two of the parallel chunks (64), so that oneTBB workers, not only the
+  // calling thread, copy slots.
+  const int32_t batch = 1024, steps = 6;
   ReplayCapacity cap;
   cap.transitions = int64_t{batch} * steps;
   cap.boxes = cap.transitions * s.capacity.max_items;
   cap.candidates = cap.transitions * s.capacity.max_candidates;
-  ReplayBuffer with(s.bin, cap), without(s.bin, cap);
+  ReplayBuffer with(s.bin, cap), without(s.bin, cap), fused(s.bin, cap);
   rollout::EnvBatchOptions o;
   o.batch_size = batch;
   o.seed = 4;
   o.grain = 4;
-  rollout::EnvBatch a(s, o);
+  rollout::EnvBatch a(s, o), d(s, o);
   o.write_observations = false;
   rollout::EnvBatch c(s, o);
   rollout::RandomBatchPolicy policy(4);
-  ASSERT_TRUE(a.Reset().ok() && c.Reset().ok());
+  ASSERT_TRUE(a.Reset().ok() && c.Reset().ok() && d.Reset().ok());
   std::vector<int32_t> actions(batch), h(batch);
   std::vector<float> v(batch), lp(batch);
   for (int32_t k = 0; k < steps; ++k) {
@@ -277,42 +324,88 @@ TEST(ReplayBuffer, AppendWithAndWithoutTheObservationLayoutAgree) {
         without.AppendFromBatch(c, actions.data(), v.data(), lp.data(), h.data());
     ASSERT_TRUE(fa.ok() && fc.ok());
     ASSERT_EQ(*fa, *fc);
+    // The stored block is the environment's state at the time of the append, column by column.
+    for (int32_t i = 0; i < batch; ++i) {
+      SCOPED_TRACE("step " + std::to_string(k) + " slot " + std::to_string(i));
+      ExpectSameState(with.View(*fa + i), rollout::View(a.env(i)));
+    }
     ASSERT_TRUE(a.Step(actions.data()).ok() && c.Step(actions.data()).ok());
     with.SetOutcomes(*fa, batch, a.rewards(), a.dones());
     without.SetOutcomes(*fc, batch, c.rewards(), c.dones());
+    StatusOr<int64_t> fd = fused.AppendAndStep(d, actions.data(), v.data(), lp.data(), h.data());
+    ASSERT_TRUE(fd.ok()) << fd.status().message();
+    ASSERT_EQ(*fd, *fa);
+    for (int32_t i = 0; i < batch; ++i) ASSERT_EQ(d.rewards()[i], a.rewards()[i]);
   }
-  ASSERT_EQ(with.size(), without.size());
-  ASSERT_EQ(with.box_rows(), without.box_rows());
-  ASSERT_EQ(with.cand_rows(), without.cand_rows());
   EXPECT_GT(with.box_rows(), 0);
-  EXPECT_EQ(with.episode_id(), without.episode_id());
-  EXPECT_EQ(with.step(), without.step());
-  EXPECT_EQ(with.action(), without.action());
-  EXPECT_EQ(with.heuristic_action(), without.heuristic_action());
-  EXPECT_EQ(with.reward(), without.reward());
-  EXPECT_EQ(with.done(), without.done());
-  EXPECT_EQ(with.value(), without.value());
-  EXPECT_EQ(with.log_prob(), without.log_prob());
-  EXPECT_EQ(with.placement(), without.placement());
-  EXPECT_EQ(with.item(), without.item());
-  EXPECT_EQ(with.num_boxes(), without.num_boxes());
-  EXPECT_EQ(with.num_candidates(), without.num_candidates());
-  EXPECT_EQ(with.box_begin(), without.box_begin());
-  EXPECT_EQ(with.cand_begin(), without.cand_begin());
-  for (int64_t t = 0; t < with.size(); ++t) {
-    const rollout::StateView x = with.View(t), y = without.View(t);
-    for (int32_t i = 0; i < x.num_boxes; ++i)
-      ASSERT_EQ((Box3{x.box_x[i], x.box_y[i], x.box_z[i], x.box_l[i], x.box_w[i], x.box_h[i]}),
-                (Box3{y.box_x[i], y.box_y[i], y.box_z[i], y.box_l[i], y.box_w[i], y.box_h[i]}));
-    for (int32_t i = 0; i < x.num_candidates; ++i) {
-      ASSERT_EQ(
-          (Box3{x.cand_x[i], x.cand_y[i], x.cand_z[i], x.cand_l[i], x.cand_w[i], x.cand_h[i]}),
-          (Box3{y.cand_x[i], y.cand_y[i], y.cand_z[i], y.cand_l[i], y.cand_w[i], y.cand_h[i]}));
-      ASSERT_EQ(x.cand_orientation[i], y.cand_orientation[i]);
-      ASSERT_EQ(x.cand_support[i], y.cand_support[i]);
-      ASSERT_EQ(x.cand_gap[i], y.cand_gap[i]);
-    }
+  ExpectSameBuffer(with, without);
+  ExpectSameBuffer(with, fused);
+}
+
+// A failed fused step keeps nothing of that step: the buffer is as before it.
+TEST(ReplayBuffer, AFailedFusedStepLeavesTheBufferAsItWas) {
+  const Setting s = *NamedSetting("pct-s1");
+  const int32_t batch = 4;
+  ReplayBuffer buf(s.bin,
+                   ReplayCapacity{16, 16 * s.capacity.max_items, 16 * s.capacity.max_candidates});
+  rollout::EnvBatchOptions o;
+  o.batch_size = batch;
+  rollout::EnvBatch env(s, o);
+  ASSERT_TRUE(env.Reset().ok());
+  std::vector<int32_t> actions(batch, 0);
+  ASSERT_TRUE(buf.AppendAndStep(env, actions.data(), nullptr, nullptr, nullptr).ok());
+  ASSERT_EQ(buf.size(), batch);
+  const int64_t boxes = buf.box_rows(), cands = buf.cand_rows();
+  actions[2] = env.env(2).candidates().n;  // out of range: slot 2's step fails
+  StatusOr<int64_t> r = buf.AppendAndStep(env, actions.data(), nullptr, nullptr, nullptr);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("slot 2"), std::string::npos) << r.status().message();
+  EXPECT_EQ(buf.size(), batch);
+  EXPECT_EQ(buf.box_rows(), boxes);
+  EXPECT_EQ(buf.cand_rows(), cands);
+}
+
+// A buffer too small for the next batch step refuses it with kCapacityExceeded and keeps what it
+// holds: by transitions, by box rows and by candidate rows.
+TEST(ReplayBuffer, AppendBeyondCapacityIsAnErrorAndChangesNothing) {
+  const Setting s = *NamedSetting("pct-s1");
+  const int32_t batch = 6;
+  rollout::EnvBatchOptions o;
+  o.batch_size = batch;
+  o.seed = 2;
+  rollout::EnvBatch env(s, o);
+  rollout::RandomBatchPolicy policy(2);
+  ASSERT_TRUE(env.Reset().ok());
+  std::vector<int32_t> actions(batch);
+  // Two steps so that the second holds placed boxes.
+  ASSERT_TRUE(policy.Act(env, actions.data()).ok());
+  ASSERT_TRUE(env.Step(actions.data()).ok());
+  ASSERT_TRUE(policy.Act(env, actions.data()).ok());
+  int64_t boxes = 0, cands = 0;
+  for (int32_t i = 0; i < batch; ++i) {
+    boxes += env.env(i).num_packed();
+    cands += env.env(i).candidates().n;
   }
+  ASSERT_GT(boxes, 0);
+  for (int which = 0; which < 3; ++which) {
+    ReplayCapacity cap{batch, boxes, cands};
+    if (which == 0) cap.transitions = batch - 1;
+    if (which == 1) cap.boxes = boxes - 1;
+    if (which == 2) cap.candidates = cands - 1;
+    ReplayBuffer buf(s.bin, cap);
+    StatusOr<int64_t> r = buf.AppendFromBatch(env, actions.data(), nullptr, nullptr, nullptr);
+    SCOPED_TRACE("capacity case " + std::to_string(which));
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), StatusCode::kCapacityExceeded);
+    EXPECT_EQ(buf.size(), 0);
+    EXPECT_EQ(buf.box_rows(), 0);
+    EXPECT_EQ(buf.cand_rows(), 0);
+  }
+  ReplayBuffer exact(s.bin, ReplayCapacity{batch, boxes, cands});
+  StatusOr<int64_t> r = exact.AppendFromBatch(env, actions.data(), nullptr, nullptr, nullptr);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  for (int32_t i = 0; i < batch; ++i)
+    ExpectSameState(exact.View(*r + i), rollout::View(env.env(i)));
 }
 
 TEST(ReplayIo, SameRunGivesByteIdenticalFilesWhateverTheThreads) {
