@@ -29,10 +29,12 @@ struct StepResult {
 class Environment {
  public:
   // Keeps a pointer to `setting`, which must outlive the Environment (it is not copied: a batch
-  // of thousands of environments shares one). Owns a Workspace unless `workspace` is given. A batch
-  // of environments shares one workspace per thread instead (BindWorkspace before stepping); the
-  // workspace holds no episode state.
+  // of thousands of environments shares one); a temporary Setting does not compile. Owns a
+  // Workspace unless `workspace` is given. A batch of environments shares one workspace per thread
+  // instead (BindWorkspace before stepping); the workspace holds no episode state.
   explicit Environment(const Setting& setting, Workspace* workspace = nullptr);
+  // A temporary Setting would dangle: refused at compile time (keep the Setting in a variable).
+  explicit Environment(const Setting&& setting, Workspace* workspace = nullptr) = delete;
   void BindWorkspace(Workspace* workspace) { workspace_ = workspace; }
 
   // Starts an episode on `items` (copied). `seed` drives the interception of candidates.

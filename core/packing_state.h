@@ -22,7 +22,8 @@ inline constexpr int64_t kMaxHeightMapCells = 1 << 16;
 
 class PackingState {
  public:
-  explicit PackingState(const Setting& setting);
+  explicit PackingState(const Setting& setting);  // keeps a pointer: `setting` must outlive it
+  explicit PackingState(const Setting&& setting) = delete;  // a temporary would dangle
 
   const Setting& setting() const { return *setting_; }
   void Reset();

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <type_traits>
+
 #include "core/candidates.h"
 #include "core/environment.h"
 #include "core/item_source.h"
@@ -14,6 +16,14 @@ namespace {
 
 using testing_helpers::Drop;
 using testing_helpers::SmallSetting;
+
+// PackingState and Environment keep a pointer to their Setting: a temporary one is refused at
+// compile time (the trap behind an ASan failure in session 2), a named one is accepted.
+static_assert(!std::is_constructible_v<PackingState, Setting&&>);
+static_assert(!std::is_constructible_v<Environment, Setting&&>);
+static_assert(!std::is_constructible_v<Environment, Setting&&, Workspace*>);
+static_assert(std::is_constructible_v<PackingState, const Setting&>);
+static_assert(std::is_constructible_v<Environment, Setting&>);
 
 // Random rollouts over candidates; calls check(state) after every placement.
 template <typename Check>
