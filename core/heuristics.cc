@@ -340,10 +340,15 @@ class MacsPolicy final : public GridPolicy {
 // Least surface area: minimize the surface area of the bounding box of the pile after placing
 // (half of it: l w + w h + h l), then the tightest fit in the EMS (smallest MinMargin), then
 // generation order (EMS index, orientation, corner).
+//   reference = false (`lsah`, the rule as Hu et al. 2017 state it): the 4 bottom corners of every
+//     EMS the item fits; the box's height is the pile's top after placing.
+//   reference = true (`lsah-ref`, the PCT repository's LASH): the EMS's front-left corner only;
+//     the box's height is the new item's top (landing height + h) even when the pile is higher,
+//     so of two placements with the same footprint box the lower one wins.
 class LsahPolicy final : public SearchPolicy {
  public:
-  using SearchPolicy::SearchPolicy;
-  std::string name() const override { return "lsah"; }
+  LsahPolicy(const Setting& s, bool reference) : SearchPolicy(s), reference_(reference) {}
+  std::string name() const override { return reference_ ? "lsah-ref" : "lsah"; }
   std::unique_ptr<Policy> Clone() const override { return std::make_unique<LsahPolicy>(*this); }
 
  private:
@@ -358,25 +363,27 @@ class LsahPolicy final : public SearchPolicy {
       z2 = std::max(z2, b.z2());
     }
     const Orientations ors = DistinctOrientations(item.size, setting_.orientation_count);
+    const int corners = reference_ ? 1 : 4;
     int64_t order = 0;
     for (int32_t e = 0; e < state.num_ems(); ++e) {
       const Box3 m = state.ems(e);
       for (int u = 0; u < ors.count; ++u) {
         const Size3 d = ors.size[u];
         if (!Fits(m, d)) continue;
-        for (int k = 0; k < 4; ++k) {
+        for (int k = 0; k < corners; ++k) {
           int32_t x, y;
           CornerXY(m, d, k, &x, &y);
           const int32_t z = AddDropped(state, x, y, d, {});
           if (z < 0) continue;
           const int64_t bl = std::max(x2, x + d.l) - std::min(x1, x);
           const int64_t bw = std::max(y2, y + d.w) - std::min(y1, y);
-          const int64_t bh = std::max(z2, z + d.h);
+          const int64_t bh = reference_ ? z + d.h : std::max(z2, z + d.h);
           cands_.back().key = {bl * bw + bw * bh + bh * bl, MinMargin(m, d), order++, 0, 0};
         }
       }
     }
   }
+  bool reference_;
 };
 
 // Online BPH (Ha et al. 2017). EMS in deep-bottom-left order of their front-left-bottom corner.
@@ -606,9 +613,9 @@ class BmfPolicy final : public SearchPolicy {
   }
 };
 
-const char* const kNames[] = {"bestfit-ep",      "bmf",   "br",   "br-paper", "dbl",
-                              "first-fit",       "hm",    "lsah", "macs",     "onlinebph",
-                              "onlinebph-first", "random"};
+const char* const kNames[] = {
+    "bestfit-ep", "bmf",  "br",        "br-paper",        "dbl",   "first-fit", "hm", "lsah",
+    "lsah-ref",   "macs", "onlinebph", "onlinebph-first", "random"};
 
 }  // namespace
 
@@ -625,8 +632,8 @@ StatusOr<std::unique_ptr<Policy>> MakeHeuristic(const std::string& name, const S
         "heuristic '" + name + "' cannot run on setting '" + setting.name +
         "': it searches the height-map grid, and the " + std::to_string(setting.bin.l) + "x" +
         std::to_string(setting.bin.w) + " bin has more than " + std::to_string(kMaxHeightMapCells) +
-        " columns (grid heuristics need a discrete setting; lsah, onlinebph, br, bestfit-ep and "
-        "bmf run on continuous ones)");
+        " columns (grid heuristics need a discrete setting; lsah, lsah-ref, onlinebph, br, "
+        "bestfit-ep and bmf run on continuous ones)");
   if (name == "random") return P(std::make_unique<RandomPolicy>());
   if (name == "first-fit") return P(std::make_unique<FirstFitPolicy>());
   if (name == "bestfit-ep") {
@@ -639,7 +646,8 @@ StatusOr<std::unique_ptr<Policy>> MakeHeuristic(const std::string& name, const S
   if (name == "dbl") return P(std::make_unique<DblPolicy>(setting));
   if (name == "hm") return P(std::make_unique<HmPolicy>(setting));
   if (name == "macs") return P(std::make_unique<MacsPolicy>(setting));
-  if (name == "lsah") return P(std::make_unique<LsahPolicy>(setting));
+  if (name == "lsah") return P(std::make_unique<LsahPolicy>(setting, false));
+  if (name == "lsah-ref") return P(std::make_unique<LsahPolicy>(setting, true));
   if (name == "onlinebph-first") return P(std::make_unique<OnlineBphPolicy>(setting, true));
   if (name == "onlinebph") return P(std::make_unique<OnlineBphPolicy>(setting, false));
   if (name == "br") return P(std::make_unique<BrPolicy>(setting));

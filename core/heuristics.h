@@ -16,6 +16,8 @@
 //                    placing, x + y) (Wang and Hauser 2019).
 //   lsah             4 bottom corners of every EMS the item fits; minimize the surface area of the
 //                    bounding box of the pile after placing, then the tightest EMS fit (Hu 2017).
+//   lsah-ref         the PCT reference port of lsah: front-left corner of every fitting EMS, box
+//                    height = the new item's top instead of the pile's.
 //   onlinebph-first  EMS in (z, y, x) order, front-left corner, first feasible orientation (the
 //                    PCT reference implementation of Ha et al. 2017).
 //   onlinebph        EMS in (z, y, x) order; in the first EMS that holds the item feasibly, the

@@ -56,9 +56,8 @@ void BM_Decide(benchmark::State& state, const std::string& setting_name,
 }
 
 void Register() {
-  const char* all[] = {"random",          "dbl",        "hm",   "lsah",
-                       "onlinebph-first", "onlinebph",  "macs", "br",
-                       "br-paper",        "bestfit-ep", "bmf"};
+  const char* all[] = {"random",    "dbl",  "hm", "lsah",     "lsah-ref",   "onlinebph-first",
+                       "onlinebph", "macs", "br", "br-paper", "bestfit-ep", "bmf"};
   for (const char* setting : {"pct-s1", "pct-s2", "seed-e1"})
     for (const char* h : all) {
       if (std::string(setting) == "seed-e1" && std::string(h) == "macs") {

@@ -161,6 +161,17 @@ TEST(HeuristicChoice, LsahMinimizesThePileBoundingBox) {
   EXPECT_EQ(h.Choose(*dbl).z, 0);  // the deepest-bottom-left rule would not stack
 }
 
+TEST(HeuristicChoice, LsahRefCountsTheNewItemsTopNotThePiles) {
+  // The PCT port scores the box up to the new item's top: on the cube 4 * 4 + 6 * 4 + 6 * 4 = 64;
+  // beside it on the floor (front-left corner of the EMS right of or behind the cube)
+  // 8 * 4 + 2 * 4 + 2 * 8 = 56, so it does not stack (lsah does, test above).
+  HandState h(kS, {{0, 0, 0, 4, 4, 4}}, {4, 4, 2});
+  auto p = Make("lsah-ref", h.env.setting());
+  const Box3 c = h.Choose(*p);
+  EXPECT_EQ(c.z, 0);
+  EXPECT_TRUE((c.x == 4 && c.y == 0) || (c.x == 0 && c.y == 4)) << c.x << "," << c.y;
+}
+
 TEST(HeuristicChoice, OnlineBphFirstTakesTheFirstEmsAndOrientation) {
   // EMS in (z, y, x) order: right of the cube (4, 0, 0) comes first; orientation 0 is 3 x 5.
   HandState h(kS, {{0, 0, 0, 4, 4, 4}}, {3, 5, 1});
@@ -344,7 +355,8 @@ TEST(HeuristicFeasibility, EveryDecisionIsAFeasiblePlacement) {
 TEST(HeuristicFeasibility, ContinuousSettingsRunTheNonGridHeuristics) {
   StatusOr<Setting> c1 = NamedSetting("pct-c1");
   ASSERT_TRUE(c1.ok());
-  for (const char* name : {"lsah", "onlinebph-first", "onlinebph", "br", "br-paper", "bmf"}) {
+  for (const char* name :
+       {"lsah", "lsah-ref", "onlinebph-first", "onlinebph", "br", "br-paper", "bmf"}) {
     auto p = Make(name, *c1);
     int64_t steps = 0;
     Rollout(*c1, *p, 2, 41, [&](const Environment& env, const Box3& chosen) {
