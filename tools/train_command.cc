@@ -51,18 +51,23 @@ int RunTrain(const TrainCliOptions& o) {
   options.resume = o.resume;
   options.stop = &g_stop;
   const bool by_time = config.steps <= 0;
+  // "74.5%", or "-" before the first validation.
+  auto percent = [](double v) {
+    if (v < 0) return std::string("-");
+    char text[16];
+    std::snprintf(text, sizeof text, "%.1f%%", 100 * v);
+    return std::string(text);
+  };
   options.on_progress = [&](const train::TrainProgress& p) {
     bar.Update(by_time ? static_cast<int64_t>(p.wall_seconds) : p.env_steps);
     if (!bar.is_tty() && p.updates % 10 == 0)
-      std::fprintf(
-          stderr, "update %lld  steps %lld  %.0f steps/s  train %.1f%%  val %.1f%% (best %.1f%%)\n",
-          static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
-          p.steps_per_second, 100 * p.train_utilization, 100 * p.validation,
-          100 * p.best_validation);
-    bar.SetSuffix(
-        "val " + std::to_string(static_cast<int>(1000 * p.validation) / 10.0).substr(0, 4) +
-        "% best " + std::to_string(static_cast<int>(1000 * p.best_validation) / 10.0).substr(0, 4) +
-        "% " + std::to_string(static_cast<int>(p.steps_per_second)) + " steps/s");
+      std::fprintf(stderr,
+                   "update %lld  steps %lld  %.0f steps/s  train %.1f%%  val %s (best %s)\n",
+                   static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
+                   p.steps_per_second, 100 * p.train_utilization, percent(p.validation).c_str(),
+                   percent(p.best_validation).c_str());
+    bar.SetSuffix("val " + percent(p.validation) + " best " + percent(p.best_validation) + " " +
+                  std::to_string(static_cast<int>(p.steps_per_second)) + " steps/s");
   };
   StatusOr<train::TrainResult> result = train::Train(config, options);
   bar.Finish();

@@ -28,6 +28,9 @@ void ForEachField(TrainConfig& c, F f) {
   f("epochs", c.epochs);
   f("minibatch", c.minibatch);
   f("learning_rate", c.learning_rate);
+  f("lr_decay_begin", c.lr_decay_begin);
+  f("lr_decay_end", c.lr_decay_end);
+  f("lr_final_fraction", c.lr_final_fraction);
   f("gamma", c.gamma);
   f("gae_lambda", c.gae_lambda);
   f("clip", c.clip);
@@ -132,6 +135,11 @@ Status TrainConfig::Validate() const {
   if (epochs <= 0) return bad("epochs", "must be positive");
   if (minibatch <= 0) return bad("minibatch", "must be positive");
   if (!(learning_rate > 0)) return bad("learning_rate", "must be positive");
+  if (lr_decay_begin < 0 || lr_decay_end < 0) return bad("lr_decay_begin", "must be >= 0");
+  if (lr_decay_end > 0 && lr_decay_end <= lr_decay_begin)
+    return bad("lr_decay_end", "must be greater than lr_decay_begin (or 0: no decay)");
+  if (!(lr_final_fraction >= 0 && lr_final_fraction <= 1))
+    return bad("lr_final_fraction", "must be in [0, 1]");
   if (gamma < 0 || gamma > 1) return bad("gamma", "must be in [0, 1]");
   if (gae_lambda < 0 || gae_lambda > 1) return bad("gae_lambda", "must be in [0, 1]");
   if (algorithm != "ppo" && algorithm != "a2c") return bad("algorithm", "must be ppo or a2c");
@@ -145,6 +153,14 @@ Status TrainConfig::Validate() const {
   if (replay_every < 0 || replay_max_transitions < 0) return bad("replay_every", "must be >= 0");
   if (steps < 0 || minutes < 0) return bad("steps", "budget must be >= 0");
   return ResolveSetting().status().ok() ? Status::Ok() : ResolveSetting().status();
+}
+
+double TrainConfig::LearningRateAt(int64_t env_steps) const {
+  if (lr_decay_end <= 0 || env_steps <= lr_decay_begin) return learning_rate;
+  if (env_steps >= lr_decay_end) return learning_rate * lr_final_fraction;
+  const double t = static_cast<double>(env_steps - lr_decay_begin) /
+                   static_cast<double>(lr_decay_end - lr_decay_begin);
+  return learning_rate * (1.0 - t * (1.0 - lr_final_fraction));
 }
 
 std::string TrainConfig::ToJson() const {

@@ -28,6 +28,13 @@ struct TrainConfig {
   int32_t epochs = 4;
   int32_t minibatch = 256;
   double learning_rate = 3e-4;
+  // Linear decay of the learning rate over environment steps: learning_rate until
+  // lr_decay_begin, then linearly down to learning_rate * lr_final_fraction at lr_decay_end, and
+  // that value after. lr_decay_end = 0: no decay. Steps, not wall time, so that a resumed run and
+  // an uninterrupted one see the same rates.
+  int64_t lr_decay_begin = 0;
+  int64_t lr_decay_end = 0;
+  double lr_final_fraction = 0.1;
   double gamma = 1.0;
   double gae_lambda = 0.95;
   double clip = 0.2;
@@ -64,6 +71,9 @@ struct TrainConfig {
   // Applies one key=value (a TrainConfig field, or "setting.<key>" for a Setting override).
   Status Apply(const std::string& key_value);
   Status Validate() const;
+  // The learning rate after `env_steps` environment steps (the decay above).
+  double LearningRateAt(int64_t env_steps) const;
+
   std::string ToJson() const;
   static StatusOr<TrainConfig> FromJson(const std::string& json_text, const std::string& origin);
   static StatusOr<TrainConfig> FromFile(const std::string& path);

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -25,6 +26,12 @@
 #include "train/replay_io.h"
 
 namespace packtree::train {
+
+namespace {
+constexpr const char* kLogHeader =
+    "update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,policy_loss,value_loss,"
+    "entropy,approx_kl,bc_coef";
+}  // namespace
 
 namespace {
 
@@ -71,6 +78,10 @@ class Trainer {
   StatusOr<double> Validate();
   Status SaveTo(const std::string& path);
   Status Resume(const std::string& path);
+  // On a resume: keeps the rows of `path` up to the resumed update (a run stopped after its last
+  // checkpoint logged rows that will be redone), rewrites the file with them, and rebuilds the
+  // curve and the last validation from them, so the log and the PNG cover the whole run.
+  Status RestoreLog(const std::string& path);
   Status WriteLogRow();
 
   TrainConfig config_;
@@ -230,6 +241,7 @@ void Trainer::Update() {
       heuristic_ && progress_.updates < config_.warm_updates
           ? config_.bc_coef * (1.0 - static_cast<double>(progress_.updates) / config_.warm_updates)
           : 0.0;
+  adam_->set_learning_rate(config_.LearningRateAt(progress_.env_steps));
   kernels::PpoConfig ppo;
   ppo.clip = a2c ? 1e9 : config_.clip;
   ppo.entropy_coef = config_.entropy_coef;
@@ -425,6 +437,35 @@ Status Trainer::Resume(const std::string& path) {
   return env_->Restore(ks, slot_actions_);
 }
 
+Status Trainer::RestoreLog(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Status::Ok();  // resumed into a new folder: the log starts here
+  std::string line, kept = std::string(kLogHeader) + "\n";
+  std::getline(in, line);  // the header
+  int64_t row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (line.empty()) continue;
+    long long update = 0, steps = 0;
+    double wall = 0, rate = 0, train = 0, val = -1;
+    if (std::sscanf(line.c_str(), "%lld,%lld,%lf,%lf,%lf,%lf", &update, &steps, &wall, &rate,
+                    &train, &val) != 6)
+      return InvalidArgument(path + ":" + std::to_string(row) +
+                             ": not a train_log.csv row (resume into another --out folder)");
+    if (update > progress_.updates) break;  // logged after the checkpoint: redone now
+    kept += line + "\n";
+    curve_.push_back({steps, wall, train, val});
+    progress_.train_utilization = train;
+    if (val >= 0) progress_.validation = val;
+  }
+  in.close();
+  std::FILE* out = std::fopen(path.c_str(), "w");
+  if (!out) return IoError(path + ": cannot open for writing");
+  const bool ok = std::fwrite(kept.data(), 1, kept.size(), out) == kept.size();
+  if (std::fclose(out) != 0 || !ok) return IoError(path + ": cannot write (disk full?)");
+  return Status::Ok();
+}
+
 Status Trainer::WriteLogRow() {
   const TrainProgress& p = progress_;
   std::fprintf(log_, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n",
@@ -449,12 +490,10 @@ StatusOr<TrainResult> Trainer::Run() {
   result.best_checkpoint = options_.out_dir + "/checkpoint_best.h5";
   result.last_checkpoint = options_.out_dir + "/checkpoint_last.h5";
   const bool append = !options_.resume.empty();
+  if (append) PACKTREE_RETURN_IF_ERROR(RestoreLog(result.log_csv));
   log_ = std::fopen(result.log_csv.c_str(), append ? "a" : "w");
   if (!log_) return IoError(result.log_csv + ": cannot open for writing");
-  if (!append)
-    std::fprintf(log_,
-                 "update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,"
-                 "policy_loss,value_loss,entropy,approx_kl,bc_coef\n");
+  if (!append) std::fprintf(log_, "%s\n", kLogHeader);
   if (config_.replay_every > 0 && config_.replay_max_transitions > 0) {
     result.replay_file = options_.out_dir +
                          (options_.resume.empty()

@@ -34,6 +34,9 @@ TrainConfig TinyConfig() {
   c.value_hidden = 32;
   c.steps = 8 * 8 * 6;  // 6 updates
   c.threads = 2;
+  // The learning rate decays over updates 2..5, so the resume test covers the schedule.
+  c.lr_decay_begin = 8 * 8;
+  c.lr_decay_end = 8 * 8 * 5;
   return c;
 }
 
@@ -95,12 +98,19 @@ TEST(Trainer, ResumeContinuesBitIdentically) {
   o1.out_dir = Dir("part");
   auto part = Train(first, o1);
   ASSERT_TRUE(part.ok()) << part.status().message();
+  // A run killed after its last checkpoint has logged rows the resume will redo.
+  {
+    std::ofstream log(part->log_csv, std::ios::app);
+    log << "5,320,1.0,1.0,0.5,-1.000000,0.5,0,0,0,0,0\n";
+  }
   TrainOptions o2;
   o2.out_dir = Dir("part");
   o2.resume = part->last_checkpoint;
   auto rest = Train(TinyConfig(), o2);
   ASSERT_TRUE(rest.ok()) << rest.status().message();
   EXPECT_EQ(rest->last.updates, 6);
+  // The log covers the whole run once, updates 1..6, as the uninterrupted run's does.
+  EXPECT_EQ(LogWithoutTimes(rest->log_csv), LogWithoutTimes(whole->log_csv));
   auto a = LoadCheckpoint(whole->last_checkpoint);
   auto b = LoadCheckpoint(rest->last_checkpoint);
   ASSERT_TRUE(a.ok() && b.ok());
@@ -148,6 +158,40 @@ TEST(TrainConfig, IntegerFieldsAreRangeChecked) {
   EXPECT_EQ(d.Apply("horizon=1e12").message(), "config key 'horizon': 1e12 is out of range");
   EXPECT_TRUE(d.Apply("steps=3e6").ok());
   EXPECT_EQ(d.steps, 3000000);
+}
+
+TEST(TrainConfig, LearningRateDecaysLinearlyOverSteps) {
+  TrainConfig c;
+  c.learning_rate = 1e-3;
+  EXPECT_EQ(c.LearningRateAt(0), 1e-3);  // no decay by default
+  EXPECT_EQ(c.LearningRateAt(int64_t{1} << 40), 1e-3);
+  c.lr_decay_begin = 1000;
+  c.lr_decay_end = 3000;
+  c.lr_final_fraction = 0.2;
+  EXPECT_EQ(c.LearningRateAt(0), 1e-3);
+  EXPECT_EQ(c.LearningRateAt(1000), 1e-3);
+  EXPECT_NEAR(c.LearningRateAt(2000), 0.6e-3, 1e-15);  // half way: 1 - 0.5 * 0.8
+  EXPECT_NEAR(c.LearningRateAt(3000), 0.2e-3, 1e-15);
+  EXPECT_NEAR(c.LearningRateAt(100000), 0.2e-3, 1e-15);
+  EXPECT_TRUE(c.Validate().ok());
+  c.lr_decay_end = 1000;
+  EXPECT_NE(c.Validate().message().find("lr_decay_end"), std::string::npos);
+  c.lr_decay_end = 3000;
+  c.lr_final_fraction = 1.5;
+  EXPECT_NE(c.Validate().message().find("lr_final_fraction"), std::string::npos);
+}
+
+TEST(Trainer, TheLearningRateScheduleChangesTheRun) {
+  TrainConfig constant = TinyConfig();
+  constant.lr_decay_end = 0;
+  TrainOptions a, b;
+  a.out_dir = Dir("lr_constant");
+  b.out_dir = Dir("lr_decay");
+  auto ra = Train(constant, a);
+  auto rb = Train(TinyConfig(), b);
+  ASSERT_TRUE(ra.ok() && rb.ok());
+  EXPECT_NE(LoadCheckpoint(ra->last_checkpoint)->params,
+            LoadCheckpoint(rb->last_checkpoint)->params);
 }
 
 TEST(TrainConfig, JsonRoundTripAndErrors) {
