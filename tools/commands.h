@@ -33,6 +33,7 @@ void AddSettingsCommand(CLI::App& app, std::function<int()>& run);
 void AddBenchCommand(CLI::App& app, std::function<int()>& run);
 void AddReplayCommand(CLI::App&, std::function<int()>&);
 void AddTrainCommand(CLI::App& app, std::function<int()>& run);
+void AddPlotCommand(CLI::App& app, std::function<int()>& run);
 void AddRenderCommand(CLI::App& app, std::function<int()>& run);
 
 }  // namespace packtree::cli

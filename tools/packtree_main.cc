@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   packtree::cli::AddDatasetCommand(app, run);
   packtree::cli::AddSettingsCommand(app, run);
   packtree::cli::AddTrainCommand(app, run);
+  packtree::cli::AddPlotCommand(app, run);
   packtree::cli::AddBenchCommand(app, run);
   packtree::cli::AddReplayCommand(app, run);
   packtree::cli::AddRenderCommand(app, run);

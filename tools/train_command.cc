@@ -9,6 +9,7 @@
 #include "tools/cli_common.h"
 #include "tools/commands.h"
 #include "train/config.h"
+#include "train/plot.h"
 #include "train/trainer.h"
 
 namespace packtree::cli {
@@ -103,7 +104,40 @@ int RunTrain(const TrainCliOptions& o) {
   return RunEval(eval);
 }
 
+struct PlotCliOptions {
+  std::vector<std::string> logs;  // FILE or FILE=LABEL
+  std::string out, title = "training curves";
+};
+
+int RunPlot(const PlotCliOptions& o) {
+  std::vector<std::string> labels;
+  std::vector<std::vector<train::CurvePoint>> runs;
+  for (const std::string& spec : o.logs) {
+    const size_t eq = spec.find('=');
+    const std::string path = spec.substr(0, eq);
+    StatusOr<std::vector<train::CurvePoint>> points = train::ReadCurveCsv(path);
+    if (!points.ok()) return Fail(points.status());
+    if (points->empty()) return Fail(InvalidArgument(path + ": the training log has no rows"));
+    labels.push_back(eq == std::string::npos ? path : spec.substr(eq + 1));
+    runs.push_back(std::move(*points));
+  }
+  if (Status st = train::WriteCurvesPng(o.out, o.title, labels, runs); !st.ok()) return Fail(st);
+  std::printf("wrote %s (%zu runs)\n", o.out.c_str(), runs.size());
+  return 0;
+}
+
 }  // namespace
+
+void AddPlotCommand(CLI::App& app, std::function<int()>& run) {
+  auto* cmd =
+      app.add_subcommand("plot", "Overlay the curves of training logs (train_log.csv) in one PNG");
+  auto o = std::make_shared<PlotCliOptions>();
+  cmd->add_option("--log", o->logs, "A run's train_log.csv, optionally FILE=LABEL (repeatable)")
+      ->required();
+  cmd->add_option("--out", o->out, "PNG to write")->required();
+  cmd->add_option("--title", o->title, "Caption")->default_val("training curves");
+  cmd->callback([o, &run] { run = [o] { return RunPlot(*o); }; });
+}
 
 void AddTrainCommand(CLI::App& app, std::function<int()>& run) {
   auto* cmd = app.add_subcommand("train", "Train a policy (PPO + SW-GAN) on a setting");

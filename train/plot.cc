@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -71,6 +72,35 @@ void Panel(cv::Mat& img, cv::Rect r, const char* xlabel, bool by_time,
 
 }  // namespace
 
+bool ParseCurveRow(const std::string& line, int64_t* update, CurvePoint* point) {
+  long long u = 0, steps = 0;
+  double wall = 0, rate = 0, train = 0, val = -1;
+  if (std::sscanf(line.c_str(), "%lld,%lld,%lf,%lf,%lf,%lf", &u, &steps, &wall, &rate, &train,
+                  &val) != 6)
+    return false;
+  *update = u;
+  *point = {steps, wall, train, val};
+  return true;
+}
+
+StatusOr<std::vector<CurvePoint>> ReadCurveCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return NotFound(path + ": cannot open the training log");
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("update,env_steps,", 0) != 0)
+    return InvalidArgument(path + ":1: not a train_log.csv header (update,env_steps,...)");
+  std::vector<CurvePoint> points;
+  for (int64_t row = 2; std::getline(in, line); ++row) {
+    if (line.empty()) continue;
+    int64_t update = 0;
+    CurvePoint p;
+    if (!ParseCurveRow(line, &update, &p))
+      return InvalidArgument(path + ":" + std::to_string(row) + ": not a train_log.csv row");
+    points.push_back(p);
+  }
+  return points;
+}
+
 Status WriteCurvesPng(const std::string& path, const std::string& title,
                       const std::vector<std::string>& labels,
                       const std::vector<std::vector<CurvePoint>>& runs) {
@@ -78,9 +108,11 @@ Status WriteCurvesPng(const std::string& path, const std::string& title,
   cv::putText(img, title, {20, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   Panel(img, {60, 50, 420, 300}, "environment steps", false, runs);
   Panel(img, {560, 50, 420, 300}, "wall time", true, runs);
+  // The legend shares the bottom row with the note at x = 560: up to 480 px for the labels.
+  const int step = labels.empty() ? 0 : std::min(240, 480 / static_cast<int>(labels.size()));
   for (size_t k = 0; k < labels.size(); ++k) {
-    const int y = 395 - 0;
-    const int x = 60 + static_cast<int>(k) * 240;
+    const int y = 395;
+    const int x = 60 + static_cast<int>(k) * step;
     cv::line(img, {x, y - 4}, {x + 24, y - 4}, kColours[k % 6], 2);
     cv::putText(img, labels[k], {x + 30, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1,
                 cv::LINE_AA);

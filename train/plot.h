@@ -17,6 +17,12 @@ struct CurvePoint {
   double validation = -1;  // < 0: not measured at this point
 };
 
+// One data row of a train_log.csv (docs/training.md): its update number and the point (columns
+// env_steps, wall_s, train_uti, val_uti). False when the line is not such a row.
+bool ParseCurveRow(const std::string& line, int64_t* update, CurvePoint* point);
+// Every row of a train_log.csv; an error names the file and the line that is not a row.
+StatusOr<std::vector<CurvePoint>> ReadCurveCsv(const std::string& path);
+
 // Writes a PNG (atomically); `title` goes in the caption. Several runs can be overlaid with
 // WriteCurvesPng (one colour each, labels in the legend).
 Status WriteCurvePng(const std::string& path, const std::string& title,

@@ -446,17 +446,16 @@ Status Trainer::RestoreLog(const std::string& path) {
   while (std::getline(in, line)) {
     ++row;
     if (line.empty()) continue;
-    long long update = 0, steps = 0;
-    double wall = 0, rate = 0, train = 0, val = -1;
-    if (std::sscanf(line.c_str(), "%lld,%lld,%lf,%lf,%lf,%lf", &update, &steps, &wall, &rate,
-                    &train, &val) != 6)
+    int64_t update = 0;
+    CurvePoint point;
+    if (!ParseCurveRow(line, &update, &point))
       return InvalidArgument(path + ":" + std::to_string(row) +
                              ": not a train_log.csv row (resume into another --out folder)");
     if (update > progress_.updates) break;  // logged after the checkpoint: redone now
     kept += line + "\n";
-    curve_.push_back({steps, wall, train, val});
-    progress_.train_utilization = train;
-    if (val >= 0) progress_.validation = val;
+    curve_.push_back(point);
+    progress_.train_utilization = point.train_utilization;
+    if (point.validation >= 0) progress_.validation = point.validation;
   }
   in.close();
   std::FILE* out = std::fopen(path.c_str(), "w");

@@ -72,6 +72,18 @@ if head -1 "$tmp/p1.csv" | grep -qx 'seq,idx,x,y,z,l,w,h'; then pass=$((pass + 1
 expect_ok eval --setting pct-s3 --count 5 --set scheme=ev
 expect_ok settings
 expect_ok eval --help
+# packtree plot: overlays train_log.csv files; bad logs name the file and line, write nothing.
+header='update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,policy_loss,value_loss,entropy,approx_kl,bc_coef'
+printf '%s\n1,2048,0.2,10000,0.5,-1,-1,0,1,2,0,1\n2,4096,0.4,10000,0.55,0.6,0.6,0,1,2,0,1\n3,6144,0.6,10000,0.58,0.62,0.62,0,1,2,0,0\n' "$header" >"$tmp/log.csv"
+printf '%s\n1,2048,0.2,10000,0.5,-1,-1,0,1,2,0,1\n2,oops\n' "$header" >"$tmp/badlog.csv"
+expect_fail "badlog.csv:3: not a train_log.csv row" plot --log "$tmp/badlog.csv" --out "$tmp/bad.png"
+expect_fail "s1.csv:1: not a train_log.csv header" plot --log "$tmp/s1.csv" --out "$tmp/bad.png"
+expect_fail "nolog.csv: cannot open the training log" plot --log "$tmp/nolog.csv" --out "$tmp/bad.png"
+if [ -e "$tmp/bad.png" ]; then fail=$((fail + 1)); echo "FAIL: plot left bad.png behind"; fi
+expect_ok plot --log "$tmp/log.csv=with warm start" --log "$tmp/log.csv=without" --out "$tmp/curves.png" --title "pct-s1"
+size=$(python3 -c 'import struct,sys; d=open(sys.argv[1],"rb").read(24); print(*struct.unpack(">II", d[16:24]))' "$tmp/curves.png" 2>/dev/null)
+if [ "$size" = "1000 420" ]; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: plot PNG size '$size', wanted '1000 420'"; fi
+
 if [ -f "$src/../shared/data/zhao2021/cut2.csv" ]; then
   expect_ok eval --setting zhao-cut2 --sequences "$src/../shared/data/zhao2021/cut2.csv" --first 1 --count 50
 fi
