@@ -43,10 +43,18 @@ packing it makes leaves a strip along two walls. We search every position of eve
 (docs/heuristics.md). The stability rule and tie order are the same (pct-massflow on s1, none on
 s2; ties in the reference's loop order), so the candidate set is the cause.
 
-**pct-s1 / pct-s2, lsah (higher by 2-7 points).** The reference places the item only at each EMS's
-front-left corner and measures the bounding box with the new item's top instead of the pile's; we
-use the 4 bottom corners (the EMS scheme's candidate set) and the pile's bounding box, as the rule
-is stated by Hu et al. 2017. More candidates and the right objective: candidate set.
+**pct-s1 / pct-s2, lsah and lsah-ref (higher by 2-11 points): not explained.** The reference
+(PCT `LASH`) places the item only at each EMS's front-left corner and measures the bounding box up
+to the new item's top instead of the pile's; `lsah` uses the 4 bottom corners and the pile's box, as
+Hu et al. 2017 state the rule, and `lsah-ref` is the reference's rule. We first put the gap down to
+the candidate set and the objective, but `lsah-ref`, the reference's own rule on our environment,
+is further above the published figure than `lsah` (the rule is better, not worse). So the gap is
+in the environment the reference ran, not in the rule: its EMS maintenance (it splits only the
+spaces the new item intersects, keeps a space at the item's top, and deletes inscribed ones; ours,
+docs/candidates.md, should give the same set but this was not checked against it), its
+feasibility test (`drop_box_virtual`), or its tie order (EMS list order). Checked: `packtree eval --setting pct-s1
+--policy heuristic:lsah-ref --count 2000 --seed 1 --set capacity.max_ems=1024` (63.3%; pct-s2
+73.9%).
 
 **pct-s1 / pct-s2, macs (higher by 15-26 points).** The reference calls
 `calc_maximal_usable_spaces(container, height)` with the candidate's landing height, so it sums the
@@ -55,13 +63,19 @@ placements win, the opposite of the rule. We sum all levels of the bin. The refe
 also from 10 episodes only. Scoring rule, not noise.
 
 **seed-e1 / seed-e2 (seed paper Table 1; ours lower by 3-11 points for random, lsah and
-onlinebph-first, higher by 14.5 for macs on seed-e2).** Not fully explained. The seed paper does
+onlinebph-first, higher by 14.5 for macs on seed-e2).** Random explained, lsah and
+onlinebph-first partly. The seed paper does
 not publish its environment: its stability rule, whether Experiment 2 keeps stability with 6
 orientations, its candidate sets (it uses "publicly available implementations", i.e. the PCT
 code above) and its item distribution beyond a 100^3 bin. Ours are pct-massflow with 2 / 6
 orientations and integer sides uniform in [10, 50] (DESIGN.md). What we can say:
-(1) random, which has no scoring rule at all, is 5.2 / 3.4 points and 2.7 / 1.9 items lower too,
-so a large part of the gap is the environment (item sizes, stability rule), not the heuristics;
+(1) random: its gap is the candidate set of the random baseline, not the environment. Ours
+draws from every grid position (`scheme=fc`, as the PCT code's random does, which matches the
+PCT figure on pct-s1 exactly); on a 100 x 100 floor most grid positions leave unusable slivers.
+Drawn from a candidate scheme instead (2,000 sequences, same seeds): seed-e1 38.2% / 15.0 items
+with `scheme=ev`, 35.8% / 14.1 with `scheme=cp` (seed paper: 35.7% / 14.9); seed-e2 41.8% / 16.5
+(ev), 40.7% / 16.1 (cp) (seed paper: 38.1% / 15.7); EMS gives 43.4% and 48.0%. The volume per
+packed item is close (2.4% of the bin there, 2.5-2.6% here), consistent with the same item sizes.
 (2) it is not simply the stability rule: with `--set stability=none` on seed-e2 (2,000
 sequences) our lsah gives 52.1% and onlinebph-first 47.6%, lower than with pct-massflow, and
 onlinebph 61.3%; (3) the seed paper's macs is 7 points lower in Experiment 2 than in 1 while its
@@ -69,12 +83,17 @@ lsah and onlinebph gain 10-13, consistent with the reference's macs scoring (abo
 with ours (macs with stability=none on seed-e2, 30 sequences: 68.2%). Our onlinebph (the paper's
 rule) and macs on seed-e1 are within 2.5 points. The macs rows on seed-e1/e2 use 30 sequences
 (the seed paper's N = 30) because a decision costs 70-460 ms on a 100 x 100 grid.
-The checks in (2) and (3): `packtree eval --setting seed-e2 --policy heuristic:NAME --count 2000
---seed 1 --set capacity.max_ems=1024 --set stability=none` (macs: `--count 30`).
+The checks: (1) `packtree eval --setting seed-e1 --policy heuristic:random --count 2000 --seed 1
+--set capacity.max_ems=1024 --set scheme=ev` (and cp, ems; seed-e2); (2) and (3) `packtree eval
+--setting seed-e2 --policy heuristic:NAME --count 2000 --seed 1 --set capacity.max_ems=1024 --set
+stability=none` (macs: `--count 30`). lsah-ref, the PCT code's rule that the seed paper most
+likely ran, is 2.2 / 6.8 points below the seed paper (49.3% / 57.7%, 2,000 sequences) instead of
+5.4 / 11.3 for the stated rule; onlinebph-first (the PCT code's rule) stays 6 / 8 points below.
+What remains is the seed paper's unpublished environment (stability rule, candidate sets).
 NOTES
 }
 
-HEURISTICS="random dbl hm lsah onlinebph-first onlinebph macs br br-paper bestfit-ep bmf"
+HEURISTICS="random dbl hm lsah lsah-ref onlinebph-first onlinebph macs br br-paper bestfit-ep bmf"
 SETTINGS="pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 zhao-cut1-o1 zhao-cut2-o1 seed-e1 seed-e2"
 
 if [[ -n ${REUSE_JSONL:-} ]]; then
@@ -130,7 +149,7 @@ run = next(r for r in rows if "wall_seconds" in r and "setting" not in r)
 wall = run["wall_seconds"]
 rows = [r for r in rows if "setting" in r]
 cell = {(r["setting"], r["policy"].split(":", 1)[1]): r for r in rows}
-heur = "random dbl hm lsah onlinebph-first onlinebph macs br br-paper bestfit-ep bmf".split()
+heur = "random dbl hm lsah lsah-ref onlinebph-first onlinebph macs br br-paper bestfit-ep bmf".split()
 settings = ("pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 "
             "zhao-cut1-o1 zhao-cut2-o1 seed-e1 seed-e2").split()
 # Reference figures (../shared/BENCHMARKS.md): the PCT repository's heuristic code on pct-s1/s2,
@@ -139,6 +158,7 @@ ref = {
     ("pct-s2", "dbl"): 70.9, ("pct-s1", "dbl"): 58.1,
     ("pct-s2", "hm"): 67.7, ("pct-s1", "hm"): 57.3,
     ("pct-s2", "lsah"): 64.8, ("pct-s1", "lsah"): 52.6,
+    ("pct-s2", "lsah-ref"): 64.8, ("pct-s1", "lsah-ref"): 52.6,
     ("pct-s2", "onlinebph-first"): 60.4, ("pct-s1", "onlinebph-first"): 52.6,
     ("pct-s2", "br"): 57.7, ("pct-s1", "br"): 48.4,
     ("pct-s2", "macs"): 51.2, ("pct-s1", "macs"): 52.8,
@@ -147,12 +167,14 @@ ref = {
     ("seed-e1", "onlinebph"): 50.4, ("seed-e2", "onlinebph"): 60.2,
     ("seed-e1", "onlinebph-first"): 50.4, ("seed-e2", "onlinebph-first"): 60.2,
     ("seed-e1", "lsah"): 51.5, ("seed-e2", "lsah"): 64.5,
+    ("seed-e1", "lsah-ref"): 51.5, ("seed-e2", "lsah-ref"): 64.5,
     ("seed-e1", "macs"): 57.7, ("seed-e2", "macs"): 50.8,
 }
 ref_num = {("seed-e1", "random"): 14.9, ("seed-e2", "random"): 15.7,
            ("seed-e1", "onlinebph"): 20.1, ("seed-e2", "onlinebph"): 24.4,
            ("seed-e1", "onlinebph-first"): 20.1, ("seed-e2", "onlinebph-first"): 24.4,
            ("seed-e1", "lsah"): 20.8, ("seed-e2", "lsah"): 25.6,
+           ("seed-e1", "lsah-ref"): 20.8, ("seed-e2", "lsah-ref"): 25.6,
            ("seed-e1", "macs"): 22.6, ("seed-e2", "macs"): 20.1}
 L = []
 L.append("# Results: heuristic baselines\n")
