@@ -108,14 +108,21 @@ Status WriteCurvesPng(const std::string& path, const std::string& title,
   cv::putText(img, title, {20, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   Panel(img, {60, 50, 420, 300}, "environment steps", false, runs);
   Panel(img, {560, 50, 420, 300}, "wall time", true, runs);
-  // The legend shares the bottom row with the note at x = 560: up to 480 px for the labels.
-  const int step = labels.empty() ? 0 : std::min(240, 480 / static_cast<int>(labels.size()));
+  // The legend shares the bottom rows with the note at x = 560: labels left to right, wrapped to
+  // a second row when the next one would run into the note.
+  int lx = 60, ly = 392;
   for (size_t k = 0; k < labels.size(); ++k) {
-    const int y = 395;
-    const int x = 60 + static_cast<int>(k) * step;
-    cv::line(img, {x, y - 4}, {x + 24, y - 4}, kColours[k % 6], 2);
-    cv::putText(img, labels[k], {x + 30, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1,
+    int baseline = 0;
+    const int width =
+        cv::getTextSize(labels[k], cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline).width + 30;
+    if (lx > 60 && lx + width > 550) {
+      lx = 60;
+      ly += 18;
+    }
+    cv::line(img, {lx, ly - 4}, {lx + 24, ly - 4}, kColours[k % 6], 2);
+    cv::putText(img, labels[k], {lx + 30, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1,
                 cv::LINE_AA);
+    lx += width + 24;
   }
   cv::putText(img, "thick: greedy validation utilization, thin: training episodes", {560, 395},
               cv::FONT_HERSHEY_SIMPLEX, 0.4, {60, 60, 60}, 1, cv::LINE_AA);
