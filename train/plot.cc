@@ -87,6 +87,7 @@ StatusOr<std::vector<CurvePoint>> ReadCurveCsv(const std::string& path) {
   std::ifstream in(path);
   if (!in) return NotFound(path + ": cannot open the training log");
   std::string line;
+  // The first columns are the ones read; later columns may grow.
   if (!std::getline(in, line) || line.rfind("update,env_steps,", 0) != 0)
     return InvalidArgument(path + ":1: not a train_log.csv header (update,env_steps,...)");
   std::vector<CurvePoint> points;

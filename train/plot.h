@@ -17,6 +17,11 @@ struct CurvePoint {
   double validation = -1;  // < 0: not measured at this point
 };
 
+// The header of a train_log.csv (written by the trainer, docs/training.md).
+inline constexpr const char* kTrainLogHeader =
+    "update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,policy_loss,value_loss,"
+    "entropy,approx_kl,bc_coef";
+
 // One data row of a train_log.csv (docs/training.md): its update number and the point (columns
 // env_steps, wall_s, train_uti, val_uti). False when the line is not such a row.
 bool ParseCurveRow(const std::string& line, int64_t* update, CurvePoint* point);

@@ -43,8 +43,9 @@ ReplayBuffer::ReplayBuffer(const Size3& bin, const ReplayCapacity& cap) : bin_(b
   AllocateColumn(&placement_, t);
   AllocateColumn(&item_, t);
   for (auto* v : {&box_begin_, &cand_begin_, &block_begin_}) AllocateColumn(v, t);
-  // StateBlock::Bytes(k, m) <= 28 k + 33 m + 3 for every transition.
-  AllocateColumn(&arena_, 28 * cap.boxes + 33 * cap.candidates + 3 * t);
+  // StateBlock::Bytes(k, m) <= kBoxBytes k + (kCandBytes + 1) m + 3 for every transition.
+  AllocateColumn(&arena_, StateBlock::kBoxBytes * cap.boxes +
+                              (StateBlock::kCandBytes + 1) * cap.candidates + 3 * t);
 }
 
 void ReplayBuffer::Clear() {
@@ -84,15 +85,15 @@ Status ReplayBuffer::PrepareAppend(const rollout::EnvBatch& batch, const int32_t
     return CapacityExceeded("replay buffer full (" + std::to_string(n_) + " transitions of " +
                             std::to_string(cap_.transitions) + "); raise replay.capacity");
   // Slot b's block starts after the blocks of slots 0..b-1, whose sizes follow from the row
-  // offsets: 28 bytes per box, 32 per candidate, and each slot's orientation bytes padded to 4
-  // (pad_before[b]: the padded orientation bytes of the slots before b, one serial pass).
+  // offsets (StateBlock::Bytes) but for each slot's padded orientation bytes (pad_before[b]: those
+  // of the slots before b, one serial pass).
   j.pad_before.resize(n + 1);
   j.pad_before[0] = 0;
-  for (int32_t b = 0; b < n; ++b) {
-    const int64_t m = j.cand_off[b + 1] - j.cand_off[b];
-    j.pad_before[b + 1] = j.pad_before[b] + ((m + 3) & ~int64_t{3});
-  }
-  const int64_t need_bytes = 28 * need_boxes + 32 * need_cands + j.pad_before[n];
+  for (int32_t b = 0; b < n; ++b)
+    j.pad_before[b + 1] =
+        j.pad_before[b] + StateBlock::OrientationBytes(j.cand_off[b + 1] - j.cand_off[b]);
+  const int64_t need_bytes =
+      StateBlock::kBoxBytes * need_boxes + StateBlock::kCandBytes * need_cands + j.pad_before[n];
   PACKTREE_CHECK(arena_used_ + need_bytes <= static_cast<int64_t>(arena_.size()));
   j.first = n_;
   j.box0 = nb_;
@@ -134,8 +135,8 @@ void ReplayBuffer::WriteSlot(const Environment& env, int32_t b) {
   num_cands_[t] = v.num_candidates;
   box_begin_[t] = j.box0 + j.box_off[b];
   cand_begin_[t] = j.cand0 + j.cand_off[b];
-  const int64_t block =
-      j.arena0 + 28 * int64_t{j.box_off[b]} + 32 * int64_t{j.cand_off[b]} + j.pad_before[b];
+  const int64_t block = j.arena0 + StateBlock::kBoxBytes * j.box_off[b] +
+                        StateBlock::kCandBytes * j.cand_off[b] + j.pad_before[b];
   block_begin_[t] = block;
   StateBlock::Write(v, arena_.data() + block);
 }
@@ -156,7 +157,6 @@ StatusOr<int64_t> ReplayBuffer::AppendFromBatch(const rollout::EnvBatch& batch,
 StatusOr<int64_t> ReplayBuffer::AppendAndStep(rollout::EnvBatch& batch, const int32_t* actions,
                                               const float* values, const float* log_probs,
                                               const int32_t* heuristic_actions) {
-  const int64_t n0 = n_, nb0 = nb_, nc0 = nc_, arena0 = arena_used_;
   PACKTREE_RETURN_IF_ERROR(PrepareAppend(batch, actions, values, log_probs, heuristic_actions));
   struct Visitor final : rollout::SlotVisitor {
     ReplayBuffer* buffer;
@@ -165,10 +165,10 @@ StatusOr<int64_t> ReplayBuffer::AppendAndStep(rollout::EnvBatch& batch, const in
   visitor.buffer = this;
   const int64_t first = job_.first;
   if (Status st = batch.Step(actions, &visitor); !st.ok()) {
-    n_ = n0;  // the failed step's transitions are not kept
-    nb_ = nb0;
-    nc_ = nc0;
-    arena_used_ = arena0;
+    n_ = job_.first;  // the failed step's transitions are not kept: back to before PrepareAppend
+    nb_ = job_.box0;
+    nc_ = job_.cand0;
+    arena_used_ = job_.arena0;
     return st;
   }
   SetOutcomes(first, batch.size(), batch.rewards(), batch.dones());
@@ -199,7 +199,8 @@ void StateBlock::Write(const rollout::StateView& v, unsigned char* p) {
   p = Put(p, v.cand_support, m);
   p = Put(p, v.cand_gap, m);
   p = Put(p, v.cand_orientation, m);
-  std::memset(p, 0, static_cast<size_t>(((m + 3) & ~3) - m));  // the padding: same bytes always
+  std::memset(p, 0,
+              static_cast<size_t>(OrientationBytes(m) - m));  // padding: always the same bytes
 }
 
 rollout::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m,

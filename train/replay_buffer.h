@@ -43,7 +43,13 @@ struct EpisodeRecord {
 // (float) of its k boxes, then candidate x y z l w h (int32), support and gap (float) and
 // orientation (int8) of its m candidates, padded to 4 bytes.
 struct StateBlock {
-  static constexpr int64_t Bytes(int64_t k, int64_t m) { return 28 * k + 32 * m + ((m + 3) & ~3); }
+  static constexpr int64_t kBoxBytes = 28;   // 6 int32 + 1 float per box
+  static constexpr int64_t kCandBytes = 32;  // 6 int32 + 2 float per candidate (+ orientation)
+  // The m orientation bytes, padded so that the next block starts 4-byte aligned.
+  static constexpr int64_t OrientationBytes(int64_t m) { return (m + 3) & ~int64_t{3}; }
+  static constexpr int64_t Bytes(int64_t k, int64_t m) {
+    return kBoxBytes * k + kCandBytes * m + OrientationBytes(m);
+  }
   // A view of the block at `p` (4-byte aligned) holding k boxes and m candidates.
   static rollout::StateView View(const unsigned char* p, int32_t k, int32_t m, const Item& item);
   // Copies a state into the block at `p` (StateBlock::Bytes(v.num_boxes, v.num_candidates)).

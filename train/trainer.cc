@@ -28,12 +28,6 @@
 namespace packtree::train {
 
 namespace {
-constexpr const char* kLogHeader =
-    "update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,policy_loss,value_loss,"
-    "entropy,approx_kl,bc_coef";
-}  // namespace
-
-namespace {
 
 using Clock = std::chrono::steady_clock;
 
@@ -440,7 +434,7 @@ Status Trainer::Resume(const std::string& path) {
 Status Trainer::RestoreLog(const std::string& path) {
   std::ifstream in(path);
   if (!in) return Status::Ok();  // resumed into a new folder: the log starts here
-  std::string line, kept = std::string(kLogHeader) + "\n";
+  std::string line, kept = std::string(kTrainLogHeader) + "\n";
   std::getline(in, line);  // the header
   int64_t row = 1;
   while (std::getline(in, line)) {
@@ -458,10 +452,15 @@ Status Trainer::RestoreLog(const std::string& path) {
     if (point.validation >= 0) progress_.validation = point.validation;
   }
   in.close();
-  std::FILE* out = std::fopen(path.c_str(), "w");
-  if (!out) return IoError(path + ": cannot open for writing");
+  // Written beside and renamed into place, so a failure leaves the old log whole.
+  const std::string tmp = path + ".tmp";
+  std::FILE* out = std::fopen(tmp.c_str(), "w");
+  if (!out) return IoError(tmp + ": cannot open for writing");
   const bool ok = std::fwrite(kept.data(), 1, kept.size(), out) == kept.size();
-  if (std::fclose(out) != 0 || !ok) return IoError(path + ": cannot write (disk full?)");
+  if (std::fclose(out) != 0 || !ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return IoError(path + ": cannot rewrite the log (disk full?)");
+  }
   return Status::Ok();
 }
 
@@ -492,7 +491,7 @@ StatusOr<TrainResult> Trainer::Run() {
   if (append) PACKTREE_RETURN_IF_ERROR(RestoreLog(result.log_csv));
   log_ = std::fopen(result.log_csv.c_str(), append ? "a" : "w");
   if (!log_) return IoError(result.log_csv + ": cannot open for writing");
-  if (!append) std::fprintf(log_, "%s\n", kLogHeader);
+  if (!append) std::fprintf(log_, "%s\n", kTrainLogHeader);
   if (config_.replay_every > 0 && config_.replay_max_transitions > 0) {
     result.replay_file = options_.out_dir +
                          (options_.resume.empty()
