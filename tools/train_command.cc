@@ -153,6 +153,11 @@ void AddTrainCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--test-count", o->test_count, "Test sequences evaluated at the end (0: skip)")
       ->default_val(2000);
   cmd->add_option("--test-seed", o->test_seed, "Seed of the test sequences")->default_val(1);
+  // A later value overrides an earlier one, so that `tools/run.sh --minutes 30 --out runs/long`
+  // overrides the script's own --minutes 10 --out runs/main.
+  for (const char* name : {"--setting", "--config", "--steps", "--minutes", "--out", "--resume",
+                           "--test-count", "--test-seed"})
+    cmd->get_option(name)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   cmd->callback([o, &run] { run = [o] { return RunTrain(*o); }; });
 }
 

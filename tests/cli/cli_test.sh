@@ -84,6 +84,11 @@ expect_ok plot --log "$tmp/log.csv=with warm start" --log "$tmp/log.csv=without"
 size=$(python3 -c 'import struct,sys; d=open(sys.argv[1],"rb").read(24); print(*struct.unpack(">II", d[16:24]))' "$tmp/curves.png" 2>/dev/null)
 if [ "$size" = "1000 420" ]; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: plot PNG size '$size', wanted '1000 420'"; fi
 
+# A repeated train option takes its last value (tools/run.sh appends the user's options to its own).
+expect_ok train --config "$src/models/pct-s1.json" --steps 100000 --out "$tmp/never" --steps 2048 \
+  --test-count 5 --out "$tmp/train_last"
+if [ -f "$tmp/train_last/checkpoint_last.h5" ] && [ ! -e "$tmp/never" ]; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: repeated --out did not take the last value"; fi
+
 if [ -f "$src/../shared/data/zhao2021/cut2.csv" ]; then
   expect_ok eval --setting zhao-cut2 --sequences "$src/../shared/data/zhao2021/cut2.csv" --first 1 --count 50
 fi
