@@ -5,7 +5,7 @@
 namespace packtree {
 
 StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemSequence& items,
-                                   uint64_t seed, bool record) {
+                                   uint64_t seed, bool record, bool end_on_fallback) {
   using Clock = std::chrono::steady_clock;
   EpisodeResult r;
   auto t0 = Clock::now();
@@ -13,6 +13,7 @@ StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemS
   Rng rng(seed, 1);
   while (!env.done()) {
     const Decision d = policy.Decide(env, rng);
+    if (end_on_fallback && d.fallback) break;
     StatusOr<StepResult> step =
         d.candidate >= 0 ? env.Step(d.candidate) : env.StepPlacement(d.placement, true);
     if (!step.ok()) return step.status();

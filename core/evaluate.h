@@ -19,9 +19,13 @@ struct EpisodeResult {
 };
 
 // Plays one episode of `items` with `policy`. The environment's interception stream is seeded
-// with `seed`, the policy's with Rng(seed, 1).
+// with `seed`, the policy's with Rng(seed, 1). With `end_on_fallback` the episode also ends,
+// before placing, at the first decision flagged `Decision::fallback` (the episode end of the
+// PCT repository's heuristic code, a diagnostic for comparing with its figures); otherwise the
+// episode ends exactly when the environment has no candidate.
 StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemSequence& items,
-                                   uint64_t seed, bool record_placements);
+                                   uint64_t seed, bool record_placements,
+                                   bool end_on_fallback = false);
 
 struct EvalSummary {
   int64_t episodes = 0;

@@ -86,7 +86,8 @@ using Key = std::array<int64_t, 5>;
 struct Candidate {
   Key key;
   Box3 box;
-  bool exact = true;  // false: key is a lower bound that Refine() replaces by the exact key
+  bool exact = true;      // false: key is a lower bound that Refine() replaces by the exact key
+  bool fallback = false;  // outside the rule's own search (a fallback phase of the generator)
 };
 
 // Placement of an item of size d at corner k (0 front-left, 1 front-right, 2 back-left, 3
@@ -130,9 +131,9 @@ class SearchPolicy : public Policy {
         continue;
       }
       --end;
-      if (IsStable(state, c.box, item.density, ws_)) return {-1, c.box};
+      if (IsStable(state, c.box, item.density, ws_)) return {-1, c.box, c.fallback};
     }
-    return {FirstFitIndex(env.candidates()), {}};
+    return {FirstFitIndex(env.candidates()), {}, true};
   }
 
  protected:
@@ -142,12 +143,14 @@ class SearchPolicy : public Policy {
   virtual void Refine(const PackingState& state, Candidate& c) {}
 
   // Drops d at (x, y); adds it when it lies in the bin. Returns the placement's z (or -1).
-  int32_t AddDropped(const PackingState& state, int32_t x, int32_t y, const Size3& d, Key key) {
+  // `fallback`: the candidate belongs to a fallback phase, outside the rule's own search.
+  int32_t AddDropped(const PackingState& state, int32_t x, int32_t y, const Size3& d, Key key,
+                     bool fallback = false) {
     const Size3 bin = setting_.bin;
     if (x < 0 || y < 0 || x + d.l > bin.l || y + d.w > bin.w) return -1;
     const int32_t z = state.LandingHeight(x, y, d.l, d.w);
     if (z + d.h > bin.h) return -1;
-    cands_.push_back({key, {x, y, z, d.l, d.w, d.h}});
+    cands_.push_back({key, {x, y, z, d.l, d.w, d.h}, true, fallback});
     return z;
   }
 
@@ -344,7 +347,11 @@ class MacsPolicy final : public GridPolicy {
 //     EMS the item fits; the box's height is the pile's top after placing.
 //   reference = true (`lsah-ref`, the PCT repository's LASH): the EMS's front-left corner only;
 //     the box's height is the new item's top (landing height + h) even when the pile is higher,
-//     so of two placements with the same footprint box the lower one wins.
+//     so of two placements with the same footprint box the lower one wins. The reference starts
+//     its search at the bin's own half surface with a strict `<`, so a placement whose box is
+//     the whole bin (the pile spans the floor and the item touches the ceiling) is outside its
+//     search: here such candidates are fallback candidates (`packtree eval --end-on-fallback`
+//     ends the episode there, as the reference does).
 class LsahPolicy final : public SearchPolicy {
  public:
   LsahPolicy(const Setting& s, bool reference) : SearchPolicy(s), reference_(reference) {}
@@ -363,6 +370,9 @@ class LsahPolicy final : public SearchPolicy {
       z2 = std::max(z2, b.z2());
     }
     const Orientations ors = DistinctOrientations(item.size, setting_.orientation_count);
+    const Size3 bin = setting_.bin;
+    const int64_t bin_half_surface =
+        int64_t{bin.l} * bin.w + int64_t{bin.w} * bin.h + int64_t{bin.h} * bin.l;
     const int corners = reference_ ? 1 : 4;
     int64_t order = 0;
     for (int32_t e = 0; e < state.num_ems(); ++e) {
@@ -378,7 +388,9 @@ class LsahPolicy final : public SearchPolicy {
           const int64_t bl = std::max(x2, x + d.l) - std::min(x1, x);
           const int64_t bw = std::max(y2, y + d.w) - std::min(y1, y);
           const int64_t bh = reference_ ? z + d.h : std::max(z2, z + d.h);
-          cands_.back().key = {bl * bw + bw * bh + bh * bl, MinMargin(m, d), order++, 0, 0};
+          const int64_t area = bl * bw + bw * bh + bh * bl;
+          cands_.back().key = {area, MinMargin(m, d), order++, 0, 0};
+          cands_.back().fallback = reference_ && area >= bin_half_surface;
         }
       }
     }
@@ -416,7 +428,7 @@ class OnlineBphPolicy final : public SearchPolicy {
         for (int k = 1; k < 4; ++k) {
           int32_t x, y;
           CornerXY(m, d, k, &x, &y);
-          AddDropped(state, x, y, d, {1, rank_[e], margin, u, k});
+          AddDropped(state, x, y, d, {1, rank_[e], margin, u, k}, /*fallback=*/true);
         }
       }
     }
@@ -476,7 +488,7 @@ class BrPolicy final : public SearchPolicy {
         for (int k = 0; k < 4; ++k) {
           int32_t x, y;
           CornerXY(m, d, k, &x, &y);
-          AddDropped(state, x, y, d, {k == 0 ? 0 : 1, -score, e, u, k});
+          AddDropped(state, x, y, d, {k == 0 ? 0 : 1, -score, e, u, k}, /*fallback=*/k != 0);
         }
       }
     }

@@ -7,6 +7,8 @@
 // rejected leader. When a heuristic's own search finds nothing while the environment still has
 // candidates (a scheme other than the documented one), it falls back to the environment's
 // candidates in first-fit order, so an episode always ends exactly when the environment says so.
+// Decisions outside the rule's own search are flagged Decision::fallback (RunEpisode's
+// end_on_fallback then ends the episode there, as the PCT repository's heuristic code does).
 //
 //   random           uniform over env.candidates() (run with scheme=fc: uniform over all feasible
 //                    grid placements, since the FC interception keeps a uniform subset).
@@ -17,7 +19,8 @@
 //   lsah             4 bottom corners of every EMS the item fits; minimize the surface area of the
 //                    bounding box of the pile after placing, then the tightest EMS fit (Hu 2017).
 //   lsah-ref         the PCT reference port of lsah: front-left corner of every fitting EMS, box
-//                    height = the new item's top instead of the pile's.
+//                    height = the new item's top instead of the pile's; a box equal to the whole
+//                    bin is outside the reference's search (flagged as a fallback).
 //   onlinebph-first  EMS in (z, y, x) order, front-left corner, first feasible orientation (the
 //                    PCT reference implementation of Ha et al. 2017).
 //   onlinebph        EMS in (z, y, x) order; in the first EMS that holds the item feasibly, the

@@ -18,6 +18,10 @@ namespace packtree {
 struct Decision {
   int32_t candidate = -1;
   Box3 placement;
+  // True when the policy's own rule found no placement and this one comes from a fallback (the
+  // environment's first-fit candidate, or a fallback phase of the heuristic's generator). The
+  // PCT repository's heuristic code ends the episode there; RunEpisode does so on request.
+  bool fallback = false;
 };
 
 class Policy {

@@ -16,6 +16,7 @@ struct EvalOptions {
   uint64_t seed = 1;
   int threads = 0;
   bool json = false;
+  bool end_on_fallback = false;
 };
 void AddEvalCommand(CLI::App& app, std::function<int()>& run);
 int RunEval(const EvalOptions& options);

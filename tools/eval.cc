@@ -36,6 +36,11 @@ void AddEvalCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--set", opt->overrides, "Setting override key=value (repeatable)");
   cmd->add_option("--dump", opt->dump, "Write the placements CSV (seq,idx,x,y,z,l,w,h)");
   cmd->add_flag("--json", opt->json, "Print one JSON object instead of the table");
+  cmd->add_flag("--end-on-fallback", opt->end_on_fallback,
+                "End an episode when the heuristic's own rule finds no placement, as the PCT "
+                "repository's heuristic code does (a diagnostic; by default the heuristic falls "
+                "back to the environment's first-fit candidate and the episode ends only when "
+                "the environment has no candidate)");
   cmd->callback([opt, &run] { run = [opt] { return RunEval(*opt); }; });
 }
 
@@ -92,9 +97,9 @@ int RunEval(const EvalOptions& o) {
   tbb::parallel_for(int64_t{0}, n, [&](int64_t k) {
     auto& w = workers.local();
     if (!w) w.reset(new Worker{Environment(setting), prototype->Clone()});
-    StatusOr<EpisodeResult> r =
-        RunEpisode(w->env, *w->policy, seqs.sequences[k],
-                   o.seed * 1000003ull + static_cast<uint64_t>(k), !o.dump.empty());
+    StatusOr<EpisodeResult> r = RunEpisode(w->env, *w->policy, seqs.sequences[k],
+                                           o.seed * 1000003ull + static_cast<uint64_t>(k),
+                                           !o.dump.empty(), o.end_on_fallback);
     if (r.ok())
       results[k] = std::move(r).value();
     else
@@ -131,6 +136,7 @@ int RunEval(const EvalOptions& o) {
                         {"variance_x1e3", s.variance_utilization * 1e3},
                         {"num", s.mean_packed},
                         {"ms_per_item", s.seconds_per_item * 1e3},
+                        {"end_on_fallback", o.end_on_fallback},
                         {"threads", threads},
                         {"wall_seconds", wall}};
     std::printf("%s\n", j.dump().c_str());
@@ -140,7 +146,8 @@ int RunEval(const EvalOptions& o) {
     std::printf("%-12s %-22s %8lld %8.2f %11.2f %7.2f %9.4f\n", setting.name.c_str(),
                 o.policy.c_str(), static_cast<long long>(s.episodes), 100.0 * s.mean_utilization,
                 1e3 * s.variance_utilization, s.mean_packed, 1e3 * s.seconds_per_item);
-    std::printf("(%s; %d threads, %.2f s wall%s%s)\n", setting.Describe().c_str(), threads, wall,
+    std::printf("(%s; %d threads, %.2f s wall%s%s%s)\n", setting.Describe().c_str(), threads, wall,
+                o.end_on_fallback ? "; episodes end at the policy's first fallback" : "",
                 o.dump.empty() ? "" : "; placements written to ", o.dump.c_str());
   }
   return 0;

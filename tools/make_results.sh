@@ -43,18 +43,22 @@ packing it makes leaves a strip along two walls. We search every position of eve
 (docs/heuristics.md). The stability rule and tie order are the same (pct-massflow on s1, none on
 s2; ties in the reference's loop order), so the candidate set is the cause.
 
-**pct-s1 / pct-s2, lsah and lsah-ref (higher by 2-11 points): not explained.** The reference
-(PCT `LASH`) places the item only at each EMS's front-left corner and measures the bounding box up
-to the new item's top instead of the pile's; `lsah` uses the 4 bottom corners and the pile's box, as
-Hu et al. 2017 state the rule, and `lsah-ref` is the reference's rule. We first put the gap down to
-the candidate set and the objective, but `lsah-ref`, the reference's own rule on our environment,
-is further above the published figure than `lsah` (the rule is better, not worse). So the gap is
-in the environment the reference ran, not in the rule: its EMS maintenance (it splits only the
-spaces the new item intersects, keeps a space at the item's top, and deletes inscribed ones; ours,
-docs/candidates.md, should give the same set but this was not checked against it), its
-feasibility test (`drop_box_virtual`), or its tie order (EMS list order). Checked: `packtree eval --setting pct-s1
---policy heuristic:lsah-ref --count 2000 --seed 1 --set capacity.max_ems=1024` (63.3%; pct-s2
-73.9%).
+**pct-s1 / pct-s2, lsah and lsah-ref (higher by 2-11 points): the reference's episode end.**
+The reference (PCT `LASH`) places the item only at each EMS's front-left corner and measures the
+bounding box up to the new item's top instead of the pile's; `lsah` uses the 4 bottom corners and
+the pile's box, as Hu et al. 2017 state the rule, and `lsah-ref` is the reference's rule. The rule
+itself packs better (lsah-ref is above lsah), so the gap is elsewhere: the reference starts its
+search at `bestScore = L W + W H + H L` with a strict `<`, so once the pile spans the floor it
+never takes a placement that touches the ceiling (its box would be the whole bin), and like all
+the PCT heuristic code it ends the episode as soon as its own rule finds nothing, instead of
+falling back to the other candidates. `packtree eval --end-on-fallback` ends our episodes at the
+same point (docs/heuristics.md). With it, on the same 2,000 sequences: lsah-ref 53.0% on pct-s1
+and 65.0% on pct-s2 (reference 52.6% / 64.8%), onlinebph-first 51.9% / 59.7% (52.6% / 60.4%),
+br 48.9% / 56.8% (48.4% / 57.7%), all within 1 point. Our EMS sets, feasibility test and tie order
+therefore agree with the reference's: the table's default (fall back, end the episode only when
+the scheme has no candidate) is what makes ours higher. Checked: `packtree eval --setting pct-s1
+--policy heuristic:lsah-ref --count 2000 --seed 1 --set capacity.max_ems=1024 --end-on-fallback`
+(and pct-s2; onlinebph-first, br).
 
 **pct-s1 / pct-s2, macs (higher by 15-26 points).** The reference calls
 `calc_maximal_usable_spaces(container, height)` with the candidate's landing height, so it sums the

@@ -69,6 +69,16 @@ b=$(sed -E 's/"(ms_per_item|wall_seconds|sequences|threads)":[^,}]*,?//g' "$tmp/
 a=$(printf '%s' "$a" | sed -E 's/"threads":[^,}]*,?//g')
 if [ "$a" = "$b" ]; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: file vs generated differ: $a vs $b"; fi
 if head -1 "$tmp/p1.csv" | grep -qx 'seq,idx,x,y,z,l,w,h'; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: placements header"; fi
+# --end-on-fallback (the PCT heuristic code's episode end) can only end episodes earlier.
+expect_ok eval --setting pct-s1 --policy heuristic:lsah-ref --count 50 --json
+num_default=$(sed -E 's/.*"num":([0-9.e+-]+).*/\1/' "$tmp/out.txt")
+expect_ok eval --setting pct-s1 --policy heuristic:lsah-ref --count 50 --json --end-on-fallback
+num_ref=$(sed -E 's/.*"num":([0-9.e+-]+).*/\1/' "$tmp/out.txt")
+if grep -q '"end_on_fallback":true' "$tmp/out.txt" && awk -v a="$num_ref" -v b="$num_default" 'BEGIN{exit !(a < b)}'; then
+  pass=$((pass + 1))
+else
+  fail=$((fail + 1)); echo "FAIL: --end-on-fallback: num $num_ref vs $num_default, $(cat "$tmp/out.txt")"
+fi
 expect_ok eval --setting pct-s3 --count 5 --set scheme=ev
 expect_ok settings
 expect_ok eval --help

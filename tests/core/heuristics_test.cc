@@ -11,6 +11,7 @@
 
 #include "core/candidates.h"
 #include "core/environment.h"
+#include "core/evaluate.h"
 #include "core/item_source.h"
 #include "core/random.h"
 #include "core/stability.h"
@@ -170,6 +171,55 @@ TEST(HeuristicChoice, LsahRefCountsTheNewItemsTopNotThePiles) {
   const Box3 c = h.Choose(*p);
   EXPECT_EQ(c.z, 0);
   EXPECT_TRUE((c.x == 4 && c.y == 0) || (c.x == 0 && c.y == 4)) << c.x << "," << c.y;
+}
+
+TEST(HeuristicChoice, LsahRefFlagsTheWholeBinBoxAsFallback) {
+  // The pile spans the floor; a 10 x 10 x 5 item can only go on top, touching the ceiling, so the
+  // box is the whole bin (area 300 = the bin's half surface): outside the reference's search
+  // (it starts at that bound with a strict <). A 10 x 10 x 4 item stays below it (280).
+  HandState ceiling(kS, {{0, 0, 0, 10, 10, 5}}, {10, 10, 5});
+  auto ref = Make("lsah-ref", ceiling.env.setting());
+  Rng rng(1, 1);
+  Decision d = ref->Decide(ceiling.env, rng);
+  EXPECT_TRUE(d.fallback);
+  EXPECT_EQ(d.placement, (Box3{0, 0, 5, 10, 10, 5}));  // still the placement by default
+  auto lsah = Make("lsah", ceiling.env.setting());
+  EXPECT_FALSE(lsah->Decide(ceiling.env, rng).fallback);  // the stated rule has no such bound
+
+  HandState below(kS, {{0, 0, 0, 10, 10, 5}}, {10, 10, 4});
+  d = ref->Decide(below.env, rng);
+  EXPECT_FALSE(d.fallback);
+  EXPECT_EQ(d.placement, (Box3{0, 0, 5, 10, 10, 4}));
+}
+
+// Takes the environment's first candidate; flags the decision on item `flag_at` as a fallback.
+class FlaggingPolicy final : public Policy {
+ public:
+  explicit FlaggingPolicy(int32_t flag_at) : flag_at_(flag_at) {}
+  std::string name() const override { return "flagging"; }
+  Decision Decide(const Environment& env, Rng&) override {
+    return {0, {}, env.item_index() == flag_at_};
+  }
+  std::unique_ptr<Policy> Clone() const override { return std::make_unique<FlaggingPolicy>(*this); }
+
+ private:
+  int32_t flag_at_;
+};
+
+TEST(HeuristicEpisodeEnd, EndOnFallbackStopsBeforeTheFlaggedDecision) {
+  const Setting s = SmallSetting(StabilityRule::kNone, 2);
+  Environment env(s);
+  const ItemSequence items(12, Item{{2, 2, 2}, 1.0f});
+  FlaggingPolicy policy(3);
+  StatusOr<EpisodeResult> stopped = RunEpisode(env, policy, items, 5, true, true);
+  ASSERT_TRUE(stopped.ok()) << stopped.status().message();
+  EXPECT_EQ(stopped->num_packed, 3);
+  EXPECT_EQ(stopped->placements.size(), 3u);
+  EXPECT_DOUBLE_EQ(stopped->utilization, 3 * 8 / 1000.0);
+  StatusOr<EpisodeResult> full = RunEpisode(env, policy, items, 5, true);
+  ASSERT_TRUE(full.ok()) << full.status().message();
+  EXPECT_EQ(full->num_packed, 12);  // by default a flagged decision is placed like any other
+  for (int32_t k = 0; k < 3; ++k) EXPECT_EQ(full->placements[k], stopped->placements[k]);
 }
 
 TEST(HeuristicChoice, OnlineBphFirstTakesTheFirstEmsAndOrientation) {
