@@ -93,6 +93,9 @@ The checks: (1) `packtree eval --setting seed-e1 --policy heuristic:random --cou
 stability=none` (macs: `--count 30`). lsah-ref, the PCT code's rule that the seed paper most
 likely ran, is 2.2 / 6.8 points below the seed paper (49.3% / 57.7%, 2,000 sequences) instead of
 5.4 / 11.3 for the stated rule; onlinebph-first (the PCT code's rule) stays 6 / 8 points below.
+The PCT code's episode end does not explain them either: with `--end-on-fallback` lsah-ref falls
+to 43.4% / 52.6% and onlinebph-first to 39.3% / 47.9%, further below the seed paper, so its
+environment did not stop where the PCT heuristic code does.
 What remains is the seed paper's unpublished environment (stability rule, candidate sets).
 NOTES
 }
