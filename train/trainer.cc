@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "core/formats.h"
 #include "core/heuristics.h"
 #include "kernels/losses.h"
 #include "kernels/optimizer.h"
@@ -452,16 +453,7 @@ Status Trainer::RestoreLog(const std::string& path) {
     if (point.validation >= 0) progress_.validation = point.validation;
   }
   in.close();
-  // Written beside and renamed into place, so a failure leaves the old log whole.
-  const std::string tmp = path + ".tmp";
-  std::FILE* out = std::fopen(tmp.c_str(), "w");
-  if (!out) return IoError(tmp + ": cannot open for writing");
-  const bool ok = std::fwrite(kept.data(), 1, kept.size(), out) == kept.size();
-  if (std::fclose(out) != 0 || !ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return IoError(path + ": cannot rewrite the log (disk full?)");
-  }
-  return Status::Ok();
+  return WriteFileAtomically(path, kept);  // a failure leaves the old log whole
 }
 
 Status Trainer::WriteLogRow() {
