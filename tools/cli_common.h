@@ -20,8 +20,10 @@ int Fail(const Status& status);
 StatusOr<Setting> ResolveSetting(const std::string& name,
                                  const std::vector<std::string>& overrides);
 
-// "heuristic:NAME" (later: a checkpoint file).
-StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting);
+// "heuristic:NAME" or a checkpoint FILE.h5; `notes` (optional) receives the checkpoint's
+// differences from `setting` (train::LoadNetworkPolicy).
+StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
+                                             std::vector<std::string>* notes = nullptr);
 
 // A progress bar with ETA on stderr, drawn only when stderr is a terminal.
 class Progress {

@@ -48,8 +48,10 @@ int RunEval(const EvalOptions& o) {
   StatusOr<Setting> setting_or = ResolveSetting(o.setting, o.overrides);
   if (!setting_or.ok()) return Fail(setting_or.status());
   const Setting setting = *setting_or;
-  StatusOr<std::unique_ptr<Policy>> policy_or = MakePolicy(o.policy, setting);
+  std::vector<std::string> notes;
+  StatusOr<std::unique_ptr<Policy>> policy_or = MakePolicy(o.policy, setting, &notes);
   if (!policy_or.ok()) return Fail(policy_or.status());
+  for (const std::string& note : notes) std::fprintf(stderr, "packtree: note: %s\n", note.c_str());
   std::unique_ptr<Policy> prototype = std::move(policy_or).value();
 
   SequenceFile seqs;

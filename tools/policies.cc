@@ -21,11 +21,12 @@ StatusOr<Setting> ResolveSetting(const std::string& name,
   return s;
 }
 
-StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting) {
+StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
+                                             std::vector<std::string>* notes) {
   const std::string prefix = "heuristic:";
   if (spec.rfind(prefix, 0) == 0) return MakeHeuristic(spec.substr(prefix.size()), setting);
   if (spec.size() > 3 && spec.substr(spec.size() - 3) == ".h5")
-    return train::LoadNetworkPolicy(spec, setting);
+    return train::LoadNetworkPolicy(spec, setting, notes);
   return InvalidArgument("policy '" + spec + "' must be heuristic:NAME or a checkpoint FILE.h5");
 }
 

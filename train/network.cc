@@ -108,10 +108,26 @@ std::unique_ptr<Policy> NetworkPolicy::Clone() const {
   return std::make_unique<NetworkPolicy>(config_, setting_, params_, name_);
 }
 
-StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path,
-                                                    const Setting& setting) {
+std::vector<std::string> TrainingSettingNotes(const std::string& path, const TrainConfig& config,
+                                              const Setting& setting) {
+  std::vector<std::string> notes;
+  if (config.setting != setting.name)
+    notes.push_back(path + " was trained on " + config.setting + " and is evaluated on " +
+                    setting.name);
+  StatusOr<Setting> trained = config.ResolveSetting();
+  if (trained.ok() && trained->capacity.max_candidates != setting.capacity.max_candidates)
+    notes.push_back(path + " was trained with capacity.max_candidates=" +
+                    std::to_string(trained->capacity.max_candidates) + " and is evaluated with " +
+                    std::to_string(setting.capacity.max_candidates) +
+                    " (the test-time cap; --set capacity.max_candidates=N changes it)");
+  return notes;
+}
+
+StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path, const Setting& setting,
+                                                    std::vector<std::string>* notes) {
   PACKTREE_ASSIGN_OR_RETURN(Checkpoint ckpt, LoadCheckpoint(path));
   PACKTREE_ASSIGN_OR_RETURN(TrainConfig config, TrainConfig::FromJson(ckpt.config_json, path));
+  if (notes != nullptr) *notes = TrainingSettingNotes(path, config, setting);
   PolicyModel probe(config, setting, 1, false);
   if (static_cast<int64_t>(ckpt.params.size()) != probe.store().size())
     return InvalidArgument(path + ": " + std::to_string(ckpt.params.size()) +

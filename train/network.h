@@ -61,8 +61,14 @@ class NetworkPolicy final : public Policy {
   std::vector<float> log_probs_, values_;
 };
 
-// Loads a checkpoint written by `packtree train` as a greedy policy for `setting`.
-StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path,
-                                                    const Setting& setting);
+// Loads a checkpoint written by `packtree train` as a greedy policy for `setting`. If `notes` is
+// given, it receives one line per way `setting` differs from the one the checkpoint was trained
+// on (the setting's name, the candidate cap): legal, but worth telling the user.
+StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path, const Setting& setting,
+                                                    std::vector<std::string>* notes = nullptr);
+
+// The notes of LoadNetworkPolicy for a checkpoint trained with `config` and run on `setting`.
+std::vector<std::string> TrainingSettingNotes(const std::string& path, const TrainConfig& config,
+                                              const Setting& setting);
 
 }  // namespace packtree::train

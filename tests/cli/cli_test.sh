@@ -80,6 +80,25 @@ else
   fail=$((fail + 1)); echo "FAIL: --end-on-fallback: num $num_ref vs $num_default, $(cat "$tmp/out.txt")"
 fi
 expect_ok eval --setting pct-s3 --count 5 --set scheme=ev
+# A checkpoint evaluated on another setting or cap says so on stderr (models/pct-s1.h5 was trained
+# on pct-s1 with capacity.max_candidates=50) and still runs; on its own setting and cap it is quiet.
+expect_note() {  # expect_note "substring or empty for none" args...
+  local want=$1
+  shift
+  local err
+  err=$("$bin" "$@" 2>&1 >/dev/null)
+  local rc=$?
+  if [ $rc -eq 0 ] && { { [ -z "$want" ] && [ -z "$err" ]; } || { [ -n "$want" ] && [[ "$err" == *"$want"* ]]; }; }; then
+    pass=$((pass + 1))
+  else
+    fail=$((fail + 1)); echo "FAIL: packtree $* -> rc=$rc, stderr: '$err' (wanted '$want')"
+  fi
+}
+expect_note "pct-s1.h5 was trained with capacity.max_candidates=50 and is evaluated with 100" \
+  eval --setting pct-s1 --policy "$src/models/pct-s1.h5" --count 3
+expect_note "pct-s1.h5 was trained on pct-s1 and is evaluated on pct-s3" \
+  eval --setting pct-s3 --policy "$src/models/pct-s1.h5" --count 3 --set capacity.max_candidates=50
+expect_note "" eval --setting pct-s1 --policy "$src/models/pct-s1.h5" --count 3 --set capacity.max_candidates=50
 expect_ok settings
 expect_ok eval --help
 # packtree plot: overlays train_log.csv files; bad logs name the file and line, write nothing.
