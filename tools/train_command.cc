@@ -1,6 +1,8 @@
 // `packtree train`: the main job. Trains a policy on a setting, keeps the best validation
 // checkpoint, writes a CSV log and a PNG curve, and ends with the test results table.
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 
@@ -74,12 +76,19 @@ int RunTrain(const TrainCliOptions& o) {
   bar.Finish();
   if (!result.ok()) return Fail(result.status());
   const train::TrainProgress& p = result->last;
+  // "other": checkpoints, the log and the replay flush between the timed phases.
+  const double other = p.wall_seconds - p.split_since_seconds - p.rollout_seconds -
+                       p.update_seconds - p.validation_seconds;
+  std::string since;
+  if (p.split_since_seconds > 0)
+    since = ", over the " + std::to_string(std::lround(p.wall_seconds - p.split_since_seconds)) +
+            " s since the resume: the checkpoint predates the time split";
   std::printf(
       "%s after %lld updates, %lld environment steps, %.1f s (%.0f steps/s; rollout %.0f s, "
-      "update %.0f s, validation %.0f s)\n",
+      "update %.0f s, validation %.0f s, other %.0f s%s)\n",
       result->interrupted ? "interrupted" : "finished", static_cast<long long>(p.updates),
       static_cast<long long>(p.env_steps), p.wall_seconds, p.steps_per_second, p.rollout_seconds,
-      p.update_seconds, p.validation_seconds);
+      p.update_seconds, p.validation_seconds, std::max(0.0, other), since.c_str());
   if (p.best_validation >= 0)
     std::printf("best validation utilization %.2f%% (%d sequences, seed %llu)\n",
                 100 * p.best_validation, config.val_sequences,

@@ -377,7 +377,9 @@ Status Trainer::SaveTo(const std::string& path) {
   rng_.GetState(s);
   c.rng_state.assign(s, s + 4);
   // Slots: the episode count k of each and the actions of its current episode, so a resume
-  // rebuilds every in-flight episode exactly; then the wall time so far (milliseconds).
+  // rebuilds every in-flight episode exactly; then the wall time so far, its rollout, update and
+  // validation parts and the second they count from (milliseconds; checkpoints before 2026-12-15
+  // end at the wall time).
   const int32_t n = config_.num_envs;
   c.counters.push_back(n);
   for (int32_t b = 0; b < n; ++b) c.counters.push_back((env_->episode_id(b) - b) / n);
@@ -385,7 +387,10 @@ Status Trainer::SaveTo(const std::string& path) {
     c.counters.push_back(static_cast<int64_t>(slot_actions_[b].size()));
     for (int32_t a : slot_actions_[b]) c.counters.push_back(a);
   }
-  c.counters.push_back(static_cast<int64_t>(progress_.wall_seconds * 1000.0));
+  for (double seconds :
+       {progress_.wall_seconds, progress_.rollout_seconds, progress_.update_seconds,
+        progress_.validation_seconds, progress_.split_since_seconds})
+    c.counters.push_back(static_cast<int64_t>(seconds * 1000.0));
   return SaveCheckpoint(path, c);
 }
 
@@ -429,6 +434,17 @@ Status Trainer::Resume(const std::string& path) {
   }
   PACKTREE_ASSIGN_OR_RETURN(int64_t ms, next());
   elapsed_before_ = ms / 1000.0;
+  if (pos == c.counters.size()) {
+    // An older checkpoint without the time split: the split counts from the resume.
+    progress_.split_since_seconds = elapsed_before_;
+  } else {
+    for (double* seconds : {&progress_.rollout_seconds, &progress_.update_seconds,
+                            &progress_.validation_seconds, &progress_.split_since_seconds}) {
+      PACKTREE_ASSIGN_OR_RETURN(int64_t part_ms, next());
+      *seconds = part_ms / 1000.0;
+    }
+  }
+  if (pos != c.counters.size()) return DataLoss(path + ": unexpected slot counters at the end");
   return env_->Restore(ks, slot_actions_);
 }
 

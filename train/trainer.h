@@ -24,6 +24,9 @@ struct TrainProgress {
   double best_validation = -1;
   double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, bc_coef = 0;
   double rollout_seconds = 0, update_seconds = 0, validation_seconds = 0;  // cumulative
+  // The split above covers the wall time from this second on: 0, or the resume point of a
+  // checkpoint written before checkpoints kept the split.
+  double split_since_seconds = 0;
 };
 
 struct TrainResult {

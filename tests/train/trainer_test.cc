@@ -117,6 +117,45 @@ TEST(Trainer, ResumeContinuesBitIdentically) {
   EXPECT_EQ(a->params, b->params);
   EXPECT_EQ(a->adam_m, b->adam_m);
   EXPECT_EQ(a->env_steps, b->env_steps);
+  // The time split carries over: the resumed run's update time adds to the first part's.
+  EXPECT_EQ(rest->last.split_since_seconds, 0);
+  EXPECT_GT(rest->last.update_seconds, part->last.update_seconds);
+  EXPECT_GT(rest->last.rollout_seconds, part->last.rollout_seconds);
+  EXPECT_GE(rest->last.validation_seconds, part->last.validation_seconds);
+}
+
+TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
+  // Checkpoints written before 2026-12-15 end their counters at the wall time; such a resume
+  // works and its split counts from the resume point.
+  TrainConfig first = TinyConfig();
+  first.steps = 8 * 8 * 4;
+  TrainOptions o1;
+  o1.out_dir = Dir("old");
+  auto part = Train(first, o1);
+  ASSERT_TRUE(part.ok()) << part.status().message();
+  auto c = LoadCheckpoint(part->last_checkpoint);
+  ASSERT_TRUE(c.ok());
+  c->counters.resize(c->counters.size() - 4);  // drop rollout, update, validation, split_since
+  const std::string old_path = Dir("old") + "/old_format.h5";
+  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  TrainOptions o2;
+  o2.out_dir = Dir("old");
+  o2.resume = old_path;
+  auto rest = Train(TinyConfig(), o2);
+  ASSERT_TRUE(rest.ok()) << rest.status().message();
+  EXPECT_EQ(rest->last.updates, 6);
+  EXPECT_DOUBLE_EQ(rest->last.split_since_seconds,
+                   static_cast<int64_t>(part->last.wall_seconds * 1000.0) / 1000.0);
+  // One counter too many is damage, named.
+  c->counters.resize(c->counters.size() + 6, 0);
+  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  TrainOptions o3;
+  o3.out_dir = Dir("old");
+  o3.resume = old_path;
+  auto bad = Train(TinyConfig(), o3);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("unexpected slot counters"), std::string::npos)
+      << bad.status().message();
 }
 
 TEST(Trainer, CheckpointPlaysAsAPolicy) {
