@@ -434,6 +434,9 @@ Status Trainer::Resume(const std::string& path) {
   }
   PACKTREE_ASSIGN_OR_RETURN(int64_t ms, next());
   elapsed_before_ = ms / 1000.0;
+  // A resume that is already past its budget runs no update; it reports the checkpoint's state.
+  progress_.wall_seconds = elapsed_before_;
+  progress_.steps_per_second = progress_.env_steps / std::max(1e-9, elapsed_before_);
   if (pos == c.counters.size()) {
     // An older checkpoint without the time split: the split counts from the resume.
     progress_.split_since_seconds = elapsed_before_;

@@ -146,6 +146,17 @@ TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
   EXPECT_EQ(rest->last.updates, 6);
   EXPECT_DOUBLE_EQ(rest->last.split_since_seconds,
                    static_cast<int64_t>(part->last.wall_seconds * 1000.0) / 1000.0);
+  // A resume already past its step budget runs nothing and reports the checkpoint's time.
+  TrainConfig done = TinyConfig();
+  done.steps = 8 * 8 * 4;
+  TrainOptions o4;
+  o4.out_dir = Dir("old");
+  o4.resume = old_path;
+  auto none = Train(done, o4);
+  ASSERT_TRUE(none.ok()) << none.status().message();
+  EXPECT_EQ(none->last.updates, 4);
+  EXPECT_DOUBLE_EQ(none->last.wall_seconds, rest->last.split_since_seconds);
+  EXPECT_GT(none->last.steps_per_second, 0);
   // One counter too many is damage, named.
   c->counters.resize(c->counters.size() + 6, 0);
   ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
