@@ -108,6 +108,9 @@ std::unique_ptr<Policy> NetworkPolicy::Clone() const {
   return std::make_unique<NetworkPolicy>(config_, setting_, params_, name_);
 }
 
+namespace {
+
+// The notes of LoadNetworkPolicy for a checkpoint trained with `config` and run on `setting`.
 std::vector<std::string> TrainingSettingNotes(const std::string& path, const TrainConfig& config,
                                               const Setting& setting) {
   std::vector<std::string> notes;
@@ -122,6 +125,8 @@ std::vector<std::string> TrainingSettingNotes(const std::string& path, const Tra
                     " (the test-time cap; --set capacity.max_candidates=N changes it)");
   return notes;
 }
+
+}  // namespace
 
 StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path, const Setting& setting,
                                                     std::vector<std::string>* notes) {

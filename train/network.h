@@ -67,8 +67,4 @@ class NetworkPolicy final : public Policy {
 StatusOr<std::unique_ptr<Policy>> LoadNetworkPolicy(const std::string& path, const Setting& setting,
                                                     std::vector<std::string>* notes = nullptr);
 
-// The notes of LoadNetworkPolicy for a checkpoint trained with `config` and run on `setting`.
-std::vector<std::string> TrainingSettingNotes(const std::string& path, const TrainConfig& config,
-                                              const Setting& setting);
-
 }  // namespace packtree::train

@@ -10,12 +10,16 @@ trap 'rm -rf "$tmp"' EXIT
 pass=0
 fail=0
 
+run_stderr() {  # run_stderr args...: sets err (packtree's stderr) and rc
+  err=$("$bin" "$@" 2>&1 >/dev/null)
+  rc=$?
+}
+
 expect_fail() {  # expect_fail "substring of the error" args...
   local want=$1
   shift
-  local err
-  err=$("$bin" "$@" 2>&1 >/dev/null)
-  local rc=$?
+  local err rc
+  run_stderr "$@"
   local lines
   lines=$(printf '%s\n' "$err" | grep -c .)
   if [ $rc -ne 0 ] && [[ "$err" == *"$want"* ]] && [ "$lines" -eq 1 ]; then
@@ -85,9 +89,8 @@ expect_ok eval --setting pct-s3 --count 5 --set scheme=ev
 expect_note() {  # expect_note "substring or empty for none" args...
   local want=$1
   shift
-  local err
-  err=$("$bin" "$@" 2>&1 >/dev/null)
-  local rc=$?
+  local err rc
+  run_stderr "$@"
   if [ $rc -eq 0 ] && { { [ -z "$want" ] && [ -z "$err" ]; } || { [ -n "$want" ] && [[ "$err" == *"$want"* ]]; }; }; then
     pass=$((pass + 1))
   else
