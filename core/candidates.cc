@@ -224,14 +224,19 @@ Status GenerateCandidates(const PackingState& s, const Item& item, Workspace& ws
       break;
     }
     case CandidateScheme::kFc: {
-      // Every grid position at the setting's stride, plus the flush-right/back positions.
+      // Full range: every grid position at the setting's stride, plus the flush-right/back
+      // positions. Reference range: x in [0, L - l), y in [0, W - w) at the stride with the item's
+      // unrotated l and w for every orientation (the Offer drops the rotated ones that stick out).
       const int32_t step = st.fc_stride;
-      auto next = [step](int32_t v, int32_t last) {
+      const bool reference = st.fc_range == FcRange::kReference;
+      auto next = [step, reference](int32_t v, int32_t last) {
+        if (reference) return v + step;
         return v == last ? last + 1 : std::min(v + step, last);
       };
       for (int u = 0; u < ors.count && ok; ++u) {
         const Size3 d = ors.size[u];
-        const int32_t last_x = bin.l - d.l, last_y = bin.w - d.w;
+        const int32_t last_x = reference ? bin.l - item.size.l - 1 : bin.l - d.l;
+        const int32_t last_y = reference ? bin.w - item.size.w - 1 : bin.w - d.w;
         for (int32_t x = 0; x <= last_x && ok; x = next(x, last_x))
           for (int32_t y = 0; y <= last_y && ok; y = next(y, last_y))
             ok = sink.Offer(x, y, u, d, ors.id[u]);

@@ -191,6 +191,19 @@ class GridPolicy : public SearchPolicy {
     for (int32_t x = 0; x < L; ++x)
       for (int32_t y = 0; y < W; ++y) hm_[int64_t{x} * W + y] = state.HeightAt(x, y);
   }
+  // Exclusive ends of the x and y loops for the oriented size d of `item`: every position in the
+  // bin, or with fc_range=reference the PCT reference's range(L - l) / range(W - w) with the
+  // unrotated item's l and w (docs/candidates.md).
+  int32_t EndX(const Size3& d, const Item& item) const {
+    const int32_t all = setting_.bin.l - d.l + 1;
+    return setting_.fc_range == FcRange::kReference ? std::min(all, setting_.bin.l - item.size.l)
+                                                    : all;
+  }
+  int32_t EndY(const Size3& d, const Item& item) const {
+    const int32_t all = setting_.bin.w - d.w + 1;
+    return setting_.fc_range == FcRange::kReference ? std::min(all, setting_.bin.w - item.size.w)
+                                                    : all;
+  }
   // landing_[x * (W - d.w + 1) + y] = landing height of d's footprint at (x, y).
   void LandingHeights(const Size3& d) {
     SlidingWindowMax2D(setting_.bin.l, setting_.bin.w, hm_.data(), d.l, d.w, landing_.data(),
@@ -204,8 +217,8 @@ class GridPolicy : public SearchPolicy {
   std::vector<int32_t> deque_;    // (max(L, W))
 };
 
-// Deepest-bottom-left: every grid position and orientation, minimize (z, x + y); ties in the
-// reference's loop order (x, y, orientation).
+// Deepest-bottom-left: every grid position and orientation (or the reference's range, see
+// EndX), minimize (z, x + y); ties in the reference's loop order (x, y, orientation).
 class DblPolicy final : public GridPolicy {
  public:
   using GridPolicy::GridPolicy;
@@ -222,8 +235,9 @@ class DblPolicy final : public GridPolicy {
       if (d.l > bin.l || d.w > bin.w || d.h > bin.h) continue;
       LandingHeights(d);
       const int32_t oc = bin.w - d.w + 1;
-      for (int32_t x = 0; x + d.l <= bin.l; ++x)
-        for (int32_t y = 0; y + d.w <= bin.w; ++y) {
+      const int32_t end_x = EndX(d, item), end_y = EndY(d, item);
+      for (int32_t x = 0; x < end_x; ++x)
+        for (int32_t y = 0; y < end_y; ++y) {
           const int32_t z = landing_[int64_t{x} * oc + y];
           if (z + d.h > bin.h) continue;
           cands_.push_back({{z, x + y, x, y, u}, {x, y, z, d.l, d.w, d.h}});
@@ -262,8 +276,9 @@ class HmPolicy final : public GridPolicy {
       LandingHeights(d);
       const int32_t oc = bin.w - d.w + 1;
       const int64_t area = int64_t{d.l} * d.w;
-      for (int32_t x = 0; x + d.l <= bin.l; ++x)
-        for (int32_t y = 0; y + d.w <= bin.w; ++y) {
+      const int32_t end_x = EndX(d, item), end_y = EndY(d, item);
+      for (int32_t x = 0; x < end_x; ++x)
+        for (int32_t y = 0; y < end_y; ++y) {
           const int32_t z = landing_[int64_t{x} * oc + y];
           if (z + d.h > bin.h) continue;
           const int64_t under = p[int64_t{x + d.l} * pw + y + d.w] - p[int64_t{x} * pw + y + d.w] -

@@ -119,6 +119,8 @@ std::string Setting::Describe() const {
      << ", items " << ToString(items.kind) << " sides " << items.side_min << ".." << items.side_max;
   if (items.height_step > 0) os << " (heights step " << items.height_step << ")";
   if (items.density_kind == DensityKind::kUniform01) os << ", density U(0,1]";
+  if (scheme == CandidateScheme::kFc && fc_range == FcRange::kReference)
+    os << " (reference fc range)";
   os << ", leaf cap " << capacity.max_candidates;
   return os.str();
 }
@@ -303,6 +305,13 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
     PACKTREE_ASSIGN_OR_RETURN(s.reward.beta, ParseDouble(key, v));
   } else if (key == "fc_stride") {
     PACKTREE_RETURN_IF_ERROR(set_int(s.fc_stride, 1));
+  } else if (key == "fc_range") {
+    if (v == "full")
+      s.fc_range = FcRange::kFull;
+    else if (v == "reference")
+      s.fc_range = FcRange::kReference;
+    else
+      return InvalidArgument("override 'fc_range': expected full or reference, found '" + v + "'");
   } else {
     return InvalidArgument(
         "override: unknown key '" + key +
@@ -312,7 +321,7 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
         "capacity.max_items, capacity.max_ems, capacity.max_candidates, "
         "capacity.max_anchors, capacity.max_supporters, capacity.max_support_edges, "
         "reward.alpha, "
-        "reward.beta, fc_stride)");
+        "reward.beta, fc_stride, fc_range)");
   }
   return Status::Ok();  // cross-field checks: Setting::Validate once all overrides are applied
 }

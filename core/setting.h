@@ -14,6 +14,10 @@ namespace packtree {
 
 enum class StabilityRule { kNone, kZhaoArea, kPctMassflow, kComHull };
 enum class CandidateScheme { kEms, kEv, kEp, kCp, kFc };
+// The FC scheme's grid: every position of every orientation (kFull), or the PCT reference's grid
+// heuristics' loop (kReference: x < L - l and y < W - w with the item's unrotated l and w for every
+// orientation, so never flush with the right and back walls; docs/candidates.md).
+enum class FcRange { kFull, kReference };
 enum class ItemSourceKind {
   kUniformSet,  // uniform over the discrete types {side_min..side_max}^3
   kContinuous,  // each side uniform in [side_min, side_max] units (optionally height quantized)
@@ -65,6 +69,7 @@ struct Setting {
   Capacities capacity;
   RewardWeights reward;
   int32_t fc_stride = 1;  // FC scheme: grid step in bin units
+  FcRange fc_range = FcRange::kFull;
 
   int64_t BinVolume() const { return bin.Volume(); }
   // Smallest side any item of this setting can have (EMS smaller than this are dropped).

@@ -37,12 +37,18 @@ Sampling error first: with Var about 10e-3 the standard error of a mean utilizat
 the gaps below are not noise. The zhao-*, pct-s3, pct-c1 and pct-c2 rows have no published
 heuristic figure to compare with (BENCHMARKS.md lists learned methods only there).
 
-**pct-s1 / pct-s2, dbl and hm (ours higher by 3-6 points).** The reference loops
-`lx in range(L - l)` with the size of orientation 0, so it never tries the positions flush with the
-right and back walls (x = L - l, y = W - w) and uses the wrong range for the rotated item; every
-packing it makes leaves a strip along two walls. We search every position of every orientation
-(docs/heuristics.md). The stability rule and tie order are the same (pct-massflow on s1, none on
-s2; ties in the reference's loop order), so the candidate set is the cause.
+**pct-s1 / pct-s2, dbl and hm (ours higher by 3-6 points): not explained yet.** The reference
+code loops `lx in range(L - l)`, `ly in range(W - w)` with the unrotated item's size, which reads
+as never trying the positions flush with the right and back walls. `--set fc_range=reference`
+runs exactly that loop (docs/candidates.md), and it does not give the reference's figures: on the
+same 2,000 sequences dbl falls to 47.2% / 55.8% (pct-s1 / pct-s2; reference 58.1% / 70.9%), hm to
+41.8% / 50.9% (57.3% / 67.7%), and random, which uses the same loop in the reference, to 29.3% /
+31.7%, while the reference's random (38.2% / 38.5%) matches our full range (38.2% / 41.4%). So
+the reference's run did not restrict its grid the way its code reads, and the range is not the
+cause. The stability rule and tie order are the same (pct-massflow on s1, none on s2; ties in
+the reference's loop order); the cause is open. Checked: `packtree eval --setting pct-s1 --policy
+heuristic:dbl --count 2000 --seed 1 --set capacity.max_ems=1024 --set scheme=fc --set
+fc_range=reference` (and hm, random; pct-s2).
 
 **pct-s1 / pct-s2, lsah and lsah-ref (higher by 2-11 points): the reference's episode end.**
 The reference (PCT `LASH`) places the item only at each EMS's front-left corner and measures the

@@ -112,6 +112,53 @@ TEST(Interception, KeepsASeededSubsetInGenerationOrder) {
   }
 }
 
+// fc_range=reference is the PCT reference's grid loop: x < L - l and y < W - w with the unrotated
+// item's l and w for every orientation. On an empty 10^3 bin without stability that is exactly
+// the floor positions below, and never a position flush with the right or back wall.
+TEST(Candidates, FcReferenceRangeIsTheReferenceLoop) {
+  Setting full = testing_helpers::SmallSetting(StabilityRule::kNone, 2);
+  full.scheme = CandidateScheme::kFc;
+  full.capacity.max_candidates = 4096;
+  Setting ref = full;
+  ref.fc_range = FcRange::kReference;
+  PackingState st_full(full), st_ref(ref);
+  Workspace ws(full);
+  const Item item{{3, 5, 2}, 1.0f};
+  Rng r1(1), r2(1);
+  CandidateSet c_full(4096), c_ref(4096);
+  ASSERT_TRUE(GenerateCandidates(st_full, item, ws, r1, &c_full).ok());
+  ASSERT_TRUE(GenerateCandidates(st_ref, item, ws, r2, &c_ref).ok());
+  std::set<std::tuple<int32_t, int32_t, int32_t, int32_t>> expected;  // (x, y, l, w)
+  for (int32_t x = 0; x < 10 - 3; ++x)
+    for (int32_t y = 0; y < 10 - 5; ++y) {
+      expected.insert({x, y, 3, 5});
+      if (x + 5 <= 10 && y + 3 <= 10) expected.insert({x, y, 5, 3});  // the rotation, if inside
+    }
+  std::set<std::tuple<int32_t, int32_t, int32_t, int32_t>> got;
+  for (int32_t i = 0; i < c_ref.n; ++i) {
+    const Box3 b = c_ref.placement(i);
+    EXPECT_EQ(b.z, 0);
+    got.insert({b.x, b.y, b.l, b.w});
+  }
+  EXPECT_EQ(got, expected);
+  EXPECT_EQ(c_full.n, 8 * 6 + 6 * 8);  // every position of both orientations
+  // An item as long as the bin has no reference position at all: the reference ends there.
+  CandidateSet none(4096);
+  Rng r3(1);
+  ASSERT_TRUE(GenerateCandidates(st_ref, Item{{10, 2, 2}, 1.0f}, ws, r3, &none).ok());
+  EXPECT_EQ(none.n, 0);
+  // With a stride: 0, s, 2s, ... below L - l, no flush position.
+  ref.fc_stride = 3;
+  PackingState st_stride(ref);
+  CandidateSet strided(4096);
+  Rng r4(1);
+  ASSERT_TRUE(GenerateCandidates(st_stride, Item{{4, 4, 1}, 1.0f}, ws, r4, &strided).ok());
+  std::set<std::pair<int32_t, int32_t>> xy;
+  for (int32_t i = 0; i < strided.n; ++i)
+    xy.insert({strided.placement(i).x, strided.placement(i).y});
+  EXPECT_EQ(xy, (std::set<std::pair<int32_t, int32_t>>{{0, 0}, {0, 3}, {3, 0}, {3, 3}}));
+}
+
 TEST(Candidates, AnchorBudgetOverflowIsAnError) {
   Setting s = testing_helpers::SmallSetting(StabilityRule::kNone, 6);
   s.scheme = CandidateScheme::kFc;

@@ -137,6 +137,19 @@ TEST(HeuristicChoice, DblTakesTheLowestThenSmallestXPlusY) {
   EXPECT_EQ(h.Choose(*p), (Box3{0, 4, 0, 10, 2, 2}));
 }
 
+TEST(HeuristicChoice, DblWithTheReferenceRangeNeverTouchesTheRightWall) {
+  // A 7 x 9 slab leaves the floor free at x in [7, 10): flush with the right wall for a 3-long
+  // item. The full range takes it; the reference's range(L - l) stops at x = 6 and stacks. (A
+  // 7 x 10 slab would end the episode at once: range(W - 10) is empty, as in the reference.)
+  const std::vector<Box3> slab = {{0, 0, 0, 7, 9, 5}};
+  Setting s = Scheme(kS, CandidateScheme::kFc);
+  HandState full(s, slab, {3, 3, 1});
+  EXPECT_EQ(full.Choose(*Make("dbl", s)), (Box3{7, 0, 0, 3, 3, 1}));
+  s.fc_range = FcRange::kReference;
+  HandState ref(s, slab, {3, 3, 1});
+  EXPECT_EQ(ref.Choose(*Make("dbl", s)), (Box3{0, 0, 5, 3, 3, 1}));
+}
+
 TEST(HeuristicChoice, HmPrefersTheSmallestHeightMapThenXPlusY) {
   // In the trench and on the front slab the height-map sum grows by the same 40; x + y decides.
   HandState h(Scheme(kS, CandidateScheme::kFc), {{0, 0, 0, 10, 4, 2}, {0, 6, 0, 10, 4, 2}},
@@ -302,33 +315,39 @@ void Rollout(const Setting& setting, Policy& policy, int episodes, uint64_t seed
 }
 
 TEST(HeuristicOracle, DblAndHmMatchBruteForce) {
-  for (StabilityRule rule : {StabilityRule::kPctMassflow, StabilityRule::kNone}) {
-    const Setting s =
-        Scheme(SmallSetting(rule, rule == StabilityRule::kNone ? 6 : 2), CandidateScheme::kFc);
-    for (const char* name : {"dbl", "hm"}) {
-      auto p = Make(name, s);
-      const bool hm = std::string(name) == "hm";
-      Workspace ws(s);
-      Rollout(s, *p, 6, 11, [&](const Environment& env, const Box3& chosen) {
-        const PackingState& st = env.state();
-        const Item& item = env.current_item();
-        int64_t before = 0;
-        for (int32_t x = 0; x < 10; ++x)
-          for (int32_t y = 0; y < 10; ++y) before += st.HeightAt(x, y);
-        std::tuple<int64_t, int64_t, int32_t, int32_t, int> best{INT64_MAX, 0, 0, 0, 0};
-        Box3 best_box{};
-        for (const Box3& b : AllFeasiblePlacements(st, item, ws)) {
-          int64_t after = before;
-          for (int32_t x = b.x; x < b.x2(); ++x)
-            for (int32_t y = b.y; y < b.y2(); ++y) after += b.z2() - st.HeightAt(x, y);
-          const int u = DistinctOrientationIndex(item.size, s.orientation_count, b);
-          const auto key = std::make_tuple(hm ? after : b.z, int64_t{b.x + b.y}, b.x, b.y, u);
-          if (key < best) best = key, best_box = b;
-        }
-        ASSERT_EQ(chosen, best_box) << name << " at item " << env.item_index();
-      });
+  for (StabilityRule rule : {StabilityRule::kPctMassflow, StabilityRule::kNone})
+    for (FcRange range : {FcRange::kFull, FcRange::kReference}) {
+      Setting s =
+          Scheme(SmallSetting(rule, rule == StabilityRule::kNone ? 6 : 2), CandidateScheme::kFc);
+      s.fc_range = range;
+      const bool reference = range == FcRange::kReference;
+      for (const char* name : {"dbl", "hm"}) {
+        auto p = Make(name, s);
+        const bool hm = std::string(name) == "hm";
+        Workspace ws(s);
+        Rollout(s, *p, 6, 11, [&](const Environment& env, const Box3& chosen) {
+          const PackingState& st = env.state();
+          const Item& item = env.current_item();
+          int64_t before = 0;
+          for (int32_t x = 0; x < 10; ++x)
+            for (int32_t y = 0; y < 10; ++y) before += st.HeightAt(x, y);
+          std::tuple<int64_t, int64_t, int32_t, int32_t, int> best{INT64_MAX, 0, 0, 0, 0};
+          Box3 best_box{};
+          for (const Box3& b : AllFeasiblePlacements(st, item, ws)) {
+            // The reference's range(L - l), range(W - w) with the unrotated item.
+            if (reference && (b.x >= 10 - item.size.l || b.y >= 10 - item.size.w)) continue;
+            int64_t after = before;
+            for (int32_t x = b.x; x < b.x2(); ++x)
+              for (int32_t y = b.y; y < b.y2(); ++y) after += b.z2() - st.HeightAt(x, y);
+            const int u = DistinctOrientationIndex(item.size, s.orientation_count, b);
+            const auto key = std::make_tuple(hm ? after : b.z, int64_t{b.x + b.y}, b.x, b.y, u);
+            if (key < best) best = key, best_box = b;
+          }
+          ASSERT_EQ(chosen, best_box) << name << (reference ? " (fc_range=reference)" : "")
+                                      << " at item " << env.item_index();
+        });
+      }
     }
-  }
 }
 
 // br-paper against the real EMS update: every stable candidate is placed on a copy of the state

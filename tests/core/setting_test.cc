@@ -44,6 +44,12 @@ TEST(Setting, Overrides) {
   EXPECT_NE(ApplyOverride(s, "capacity.max_items=abc").message().find("not an integer"),
             std::string::npos);
   EXPECT_FALSE(ApplyOverride(s, "noequals").ok());
+  EXPECT_EQ(s.fc_range, FcRange::kFull);
+  ASSERT_TRUE(ApplyOverride(s, "fc_range=reference").ok());
+  EXPECT_EQ(s.fc_range, FcRange::kReference);
+  bad = ApplyOverride(s, "fc_range=half");
+  EXPECT_NE(bad.message().find("'fc_range'"), std::string::npos) << bad.message();
+  EXPECT_EQ(s.fc_range, FcRange::kReference);  // a rejected override changes nothing
 }
 
 TEST(ItemSource, UniformSetCoversAllTypesAndContinuousRespectsSteps) {
