@@ -21,7 +21,8 @@ void AddEvalCommand(CLI::App& app, std::function<int()>& run) {
   auto* cmd = app.add_subcommand("eval", "Evaluate a policy on sequences of a setting");
   auto opt = std::make_shared<EvalOptions>();
   cmd->add_option("--setting", opt->setting, "Named setting (see `packtree settings`)")->required();
-  cmd->add_option("--policy", opt->policy, "heuristic:NAME")->default_val("heuristic:first-fit");
+  cmd->add_option("--policy", opt->policy, "heuristic:NAME or a checkpoint FILE.h5")
+      ->default_val("heuristic:first-fit");
   cmd->add_option("--sequences", opt->sequences, "Sequence CSV (seq,idx,l,w,h[,density])");
   cmd->add_option("--first", opt->first, "First sequence of the file to use (0-based position)")
       ->default_val(0);

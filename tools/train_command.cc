@@ -1,5 +1,7 @@
 // `packtree train`: the main job. Trains a policy on a setting, keeps the best validation
 // checkpoint, writes a CSV log and a PNG curve, and ends with the test results table.
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -19,7 +21,17 @@ namespace packtree::cli {
 namespace {
 
 std::atomic<bool> g_stop{false};
-void OnSigint(int) { g_stop.store(true); }
+// First Ctrl-C: finish the update, save checkpoint_last.h5, skip the test evaluation, exit 130.
+// A second one ends the process at once (the default action); checkpoints are written to a
+// temporary file and renamed, so the previous checkpoint_last.h5 stays intact.
+void OnSigint(int) {
+  g_stop.store(true);
+  static const char kMessage[] =
+      "\npacktree: stopping after this update and saving a checkpoint (Ctrl-C again to quit "
+      "without saving)\n";
+  [[maybe_unused]] ssize_t n = write(STDERR_FILENO, kMessage, sizeof(kMessage) - 1);
+  std::signal(SIGINT, SIG_DFL);
+}
 
 struct TrainCliOptions {
   std::string setting, config_file, out = "runs/train", resume;
@@ -99,6 +111,18 @@ int RunTrain(const TrainCliOptions& o) {
   std::printf("wrote %s, %s, %s, %s%s%s\n", result->best_checkpoint.c_str(),
               result->last_checkpoint.c_str(), result->log_csv.c_str(), result->curve_png.c_str(),
               result->replay_file.empty() ? "" : ", ", result->replay_file.c_str());
+  if (result->interrupted) {
+    // Ctrl-C means "stop now": no test evaluation, and the shell sees the interrupt (128 + 2).
+    std::string sets;
+    for (const std::string& kv : config.setting_overrides) sets += " --set " + kv;
+    std::printf(
+        "interrupted: resume with --resume %s --out %s; the test table was skipped (packtree eval "
+        "--setting %s%s --policy %s --count %lld --seed %llu)\n",
+        result->last_checkpoint.c_str(), o.out.c_str(), config.setting.c_str(), sets.c_str(),
+        result->best_checkpoint.c_str(), static_cast<long long>(o.test_count),
+        static_cast<unsigned long long>(o.test_seed));
+    return 130;
+  }
   if (o.test_count <= 0) return 0;
   // The results table: the best checkpoint on the test sequences (generated with the test seed).
   EvalOptions eval;

@@ -154,7 +154,7 @@ struct Reader {
     if (!FitsInFile(name, n, width)) return false;
     std::vector<char> buffer(width * n + 1, '\0');
     if (n > 0 && H5Dread(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()) < 0)
-      return Fail(std::string("cannot read dataset ") + name);
+      return Fail(std::string("cannot read dataset ") + name + " (corrupt file?)");
     out->clear();
     for (hsize_t i = 0; i < n; ++i) {
       const char* s = buffer.data() + i * width;

@@ -121,6 +121,28 @@ expect_ok train --config "$src/models/pct-s1.json" --steps 100000 --out "$tmp/ne
   --test-count 5 --out "$tmp/train_last"
 if [ -f "$tmp/train_last/checkpoint_last.h5" ] && [ ! -e "$tmp/never" ]; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: repeated --out did not take the last value"; fi
 
+# Ctrl-C: the run stops after the update, saves checkpoint_last.h5, skips the test table and
+# exits 130, leaving no temporary file.
+"$bin" train --config "$src/models/pct-s1.json" --steps 100000000 --test-count 5 \
+  --out "$tmp/sigint" >"$tmp/sigint.out" 2>"$tmp/sigint.err" &
+train_pid=$!
+for _ in $(seq 1 600); do  # until the log has a row past the header (at most 60 s)
+  [ -f "$tmp/sigint/train_log.csv" ] && [ "$(wc -l <"$tmp/sigint/train_log.csv")" -ge 2 ] && break
+  sleep 0.1
+done
+kill -INT "$train_pid"
+wait "$train_pid"
+rc=$?
+if [ $rc -eq 130 ] && [ -f "$tmp/sigint/checkpoint_last.h5" ] && grep -q "^interrupted after" "$tmp/sigint.out" &&
+   grep -q "the test table was skipped" "$tmp/sigint.out" && ! grep -q "^Test (" "$tmp/sigint.out" &&
+   grep -q "stopping after this update" "$tmp/sigint.err" &&
+   [ -z "$(find "$tmp/sigint" -name '*.tmp*')" ]; then
+  pass=$((pass + 1))
+else
+  fail=$((fail + 1))
+  echo "FAIL: Ctrl-C on train -> rc=$rc, stdout: $(cat "$tmp/sigint.out"), stderr: $(cat "$tmp/sigint.err")"
+fi
+
 if [ -f "$src/../shared/data/zhao2021/cut2.csv" ]; then
   expect_ok eval --setting zhao-cut2 --sequences "$src/../shared/data/zhao2021/cut2.csv" --first 1 --count 50
 fi
