@@ -235,8 +235,8 @@ Status GenerateCandidates(const PackingState& s, const Item& item, Workspace& ws
       };
       for (int u = 0; u < ors.count && ok; ++u) {
         const Size3 d = ors.size[u];
-        const int32_t last_x = reference ? bin.l - item.size.l - 1 : bin.l - d.l;
-        const int32_t last_y = reference ? bin.w - item.size.w - 1 : bin.w - d.w;
+        const int32_t last_x = FcGridEnd(st.fc_range, bin.l, d.l, item.size.l) - 1;
+        const int32_t last_y = FcGridEnd(st.fc_range, bin.w, d.w, item.size.w) - 1;
         for (int32_t x = 0; x <= last_x && ok; x = next(x, last_x))
           for (int32_t y = 0; y <= last_y && ok; y = next(y, last_y))
             ok = sink.Offer(x, y, u, d, ors.id[u]);

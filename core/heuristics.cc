@@ -191,18 +191,12 @@ class GridPolicy : public SearchPolicy {
     for (int32_t x = 0; x < L; ++x)
       for (int32_t y = 0; y < W; ++y) hm_[int64_t{x} * W + y] = state.HeightAt(x, y);
   }
-  // Exclusive ends of the x and y loops for the oriented size d of `item`: every position in the
-  // bin, or with fc_range=reference the PCT reference's range(L - l) / range(W - w) with the
-  // unrotated item's l and w (docs/candidates.md).
+  // Exclusive ends of the x and y loops for the oriented size d of `item` (Setting::fc_range).
   int32_t EndX(const Size3& d, const Item& item) const {
-    const int32_t all = setting_.bin.l - d.l + 1;
-    return setting_.fc_range == FcRange::kReference ? std::min(all, setting_.bin.l - item.size.l)
-                                                    : all;
+    return FcGridEnd(setting_.fc_range, setting_.bin.l, d.l, item.size.l);
   }
   int32_t EndY(const Size3& d, const Item& item) const {
-    const int32_t all = setting_.bin.w - d.w + 1;
-    return setting_.fc_range == FcRange::kReference ? std::min(all, setting_.bin.w - item.size.w)
-                                                    : all;
+    return FcGridEnd(setting_.fc_range, setting_.bin.w, d.w, item.size.w);
   }
   // landing_[x * (W - d.w + 1) + y] = landing height of d's footprint at (x, y).
   void LandingHeights(const Size3& d) {

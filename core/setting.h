@@ -2,7 +2,7 @@
 // item source, candidate scheme, capacities, reward). Every episode of a run shares one Setting.
 // Named presets (pct-s1, pct-s2, ...) are the ones every results table uses; see docs/settings.md.
 #pragma once
-
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,6 +18,12 @@ enum class CandidateScheme { kEms, kEv, kEp, kCp, kFc };
 // heuristics' loop (kReference: x < L - l and y < W - w with the item's unrotated l and w for every
 // orientation, so never flush with the right and back walls; docs/candidates.md).
 enum class FcRange { kFull, kReference };
+// Exclusive end of the FC grid along one axis (bin side `bin`) for the oriented side `d` of an
+// item whose unrotated side is `item`: every position, or the reference's range(bin - item).
+inline int32_t FcGridEnd(FcRange range, int32_t bin, int32_t d, int32_t item) {
+  const int32_t all = bin - d + 1;
+  return range == FcRange::kReference ? std::min(all, bin - item) : all;
+}
 enum class ItemSourceKind {
   kUniformSet,  // uniform over the discrete types {side_min..side_max}^3
   kContinuous,  // each side uniform in [side_min, side_max] units (optionally height quantized)
