@@ -136,9 +136,8 @@ Status ReadGroupedCsv(const std::string& path, const std::vector<std::string_vie
 
 StatusOr<SequenceFile> ReadSequenceCsv(const std::string& path) {
   SequenceFile out;
-  bool has_density = false;
   Status st = ReadGroupedCsv(
-      path, {"seq", "idx", "l", "w", "h"}, "density", &has_density,
+      path, {"seq", "idx", "l", "w", "h"}, "density", &out.has_density,
       [&](int64_t id) {
         out.ids.push_back(id);
         out.sequences.emplace_back();

@@ -19,6 +19,7 @@ namespace packtree {
 struct SequenceFile {
   std::vector<int64_t> ids;             // (n_seq) the seq column value of each sequence
   std::vector<ItemSequence> sequences;  // (n_seq)
+  bool has_density = false;             // the file had a density column (else every density is 1)
 };
 StatusOr<SequenceFile> ReadSequenceCsv(const std::string& path);
 // Writes the density column when any item has a density other than 1.

@@ -447,7 +447,8 @@ class OnlineBphPolicy final : public SearchPolicy {
 
 // Number of item types of the setting's item source that fit an EMS in orientation 0 (the
 // reference counts its item_set that way): the product over the axes of the sizes s in
-// [side_min, side_max] with s <= the EMS side (heights in multiples of height_step when set).
+// [side_min, side_max] with s <= the EMS side (on the side_step grid; heights in multiples of
+// height_step when set).
 class ItemTypeCounter {
  public:
   explicit ItemTypeCounter(const ItemSourceSpec& spec) : spec_(spec) {
@@ -468,7 +469,7 @@ class ItemTypeCounter {
     const int32_t hi = std::min(side, spec_.side_max);
     if (hi < spec_.side_min) return 0;
     const int32_t step = axis == 1 ? spec_.height_step : 0;
-    if (step <= 0) return hi - spec_.side_min + 1;
+    if (step <= 0) return (hi - spec_.side_min) / spec_.side_step + 1;
     const int32_t first = (spec_.side_min + step - 1) / step * step;
     return hi < first ? 0 : (hi - first) / step + 1;
   }

@@ -15,7 +15,9 @@ float DrawDensity(const ItemSourceSpec& spec, Rng& rng) {
 }
 
 int32_t DrawSide(const ItemSourceSpec& spec, Rng& rng) {
-  return static_cast<int32_t>(rng.Uniform(spec.side_min, spec.side_max));
+  if (spec.side_step <= 1) return static_cast<int32_t>(rng.Uniform(spec.side_min, spec.side_max));
+  const int64_t values = (spec.side_max - spec.side_min) / spec.side_step;  // + 1 values
+  return spec.side_min + spec.side_step * static_cast<int32_t>(rng.Uniform(0, values));
 }
 
 }  // namespace

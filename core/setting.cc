@@ -87,6 +87,15 @@ Status Setting::Validate() const {
   if (items.side_min <= 0) return bad("items.side_min", "must be positive");
   if (items.side_max < items.side_min) return bad("items.side_max", "must be >= items.side_min");
   if (items.height_step < 0) return bad("items.height_step", "must be >= 0");
+  if (items.side_step <= 0) return bad("items.side_step", "must be positive");
+  if (items.side_step > 1) {
+    if ((items.side_max - items.side_min) % items.side_step != 0)
+      return bad("items.side_step", "must divide side_max - side_min (" +
+                                        std::to_string(items.side_max - items.side_min) + ")");
+    if (items.height_step > 0) return bad("items.side_step", "cannot be combined with height_step");
+    if (items.kind == ItemSourceKind::kCut1 || items.kind == ItemSourceKind::kCut2)
+      return bad("items.side_step", "applies to generated sequences, not to the cut generators");
+  }
   if (items.sequence_length <= 0) return bad("items.sequence_length", "must be positive");
   if (items.density_kind == DensityKind::kConstant && !(items.density > 0.0f))
     return bad("items.density", "must be positive");
@@ -112,17 +121,21 @@ Status Setting::Validate() const {
   return Status::Ok();
 }
 
-std::string Setting::Describe() const {
+std::string Setting::Definition() const {
   std::ostringstream os;
-  os << name << ": bin " << bin.l << "x" << bin.w << "x" << bin.h << ", " << orientation_count
+  os << "bin " << bin.l << "x" << bin.w << "x" << bin.h << ", " << orientation_count
      << " orientations, stability " << ToString(stability) << ", scheme " << ToString(scheme)
      << ", items " << ToString(items.kind) << " sides " << items.side_min << ".." << items.side_max;
+  if (items.side_step > 1) os << " step " << items.side_step;
   if (items.height_step > 0) os << " (heights step " << items.height_step << ")";
   if (items.density_kind == DensityKind::kUniform01) os << ", density U(0,1]";
   if (scheme == CandidateScheme::kFc && fc_range == FcRange::kReference)
     os << " (reference fc range)";
-  os << ", leaf cap " << capacity.max_candidates;
   return os.str();
+}
+
+std::string Setting::Describe() const {
+  return name + ": " + Definition() + ", leaf cap " + std::to_string(capacity.max_candidates);
 }
 
 namespace {
@@ -164,7 +177,26 @@ Setting Zhao(const std::string& name, ItemSourceKind kind, int orientations) {
   return s;
 }
 
-Setting Seed(const std::string& name, int orientations) {
+// The seed paper's Table 1 environment: a 100^3 bin, sides uniform over {10, 20, 30, 40, 50}
+// (PCT's discrete item set scaled by ten, the reading that reproduces the paper's heuristic rows).
+Setting SeedTable1(const std::string& name, int orientations, StabilityRule rule) {
+  Setting s;
+  s.name = name;
+  s.bin = {100, 100, 100};
+  s.orientation_count = orientations;
+  s.stability = rule;
+  s.items.kind = ItemSourceKind::kUniformSet;
+  s.items.side_min = 10;
+  s.items.side_max = 50;
+  s.items.side_step = 10;
+  s.items.sequence_length = 150;
+  s.capacity.max_ems = 1024;
+  return s;
+}
+
+// Our first reading of the seed paper (integer sides uniform in [10, 50]); named seed-e1/e2
+// until the Table 1 environment took those names.
+Setting SeedContinuous(const std::string& name, int orientations) {
   Setting s;
   s.name = name;
   s.bin = {100, 100, 100};
@@ -189,14 +221,16 @@ std::vector<Setting> AllPresets() {
   c1.items.height_step = 100;
   all.push_back(c1);
   all.push_back(Continuous1000("pct-c2", 6, StabilityRule::kNone));
-  for (int o : {2, 1}) {
-    const std::string suffix = o == 1 ? "-o1" : "";
+  for (int o : {2, 1, 6}) {
+    const std::string suffix = o == 2 ? "" : "-o" + std::to_string(o);
     all.push_back(Zhao("zhao-rs" + suffix, ItemSourceKind::kUniformSet, o));
     all.push_back(Zhao("zhao-cut1" + suffix, ItemSourceKind::kCut1, o));
     all.push_back(Zhao("zhao-cut2" + suffix, ItemSourceKind::kCut2, o));
   }
-  all.push_back(Seed("seed-e1", 2));
-  all.push_back(Seed("seed-e2", 6));
+  all.push_back(SeedTable1("seed-e1", 2, StabilityRule::kPctMassflow));
+  all.push_back(SeedTable1("seed-e2", 6, StabilityRule::kNone));
+  all.push_back(SeedContinuous("seed-c1", 2));
+  all.push_back(SeedContinuous("seed-c2", 6));
   return all;
 }
 
@@ -273,6 +307,8 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
     PACKTREE_RETURN_IF_ERROR(set_int(s.items.side_min, 1));
   } else if (key == "items.side_max") {
     PACKTREE_RETURN_IF_ERROR(set_int(s.items.side_max, 1));
+  } else if (key == "items.side_step") {
+    PACKTREE_RETURN_IF_ERROR(set_int(s.items.side_step, 1));
   } else if (key == "items.height_step") {
     PACKTREE_RETURN_IF_ERROR(set_int(s.items.height_step, 0));
   } else if (key == "items.sequence_length") {
@@ -316,7 +352,7 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
     return InvalidArgument(
         "override: unknown key '" + key +
         "' (known: scheme, stability, orientations, bin, items.kind, "
-        "items.side_min, items.side_max, items.height_step, "
+        "items.side_min, items.side_max, items.side_step, items.height_step, "
         "items.sequence_length, items.density, items.density_kind, "
         "capacity.max_items, capacity.max_ems, capacity.max_candidates, "
         "capacity.max_anchors, capacity.max_supporters, capacity.max_support_edges, "

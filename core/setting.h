@@ -45,6 +45,9 @@ struct ItemSourceSpec {
   int32_t side_min = 1;     // smallest item side in bin units
   int32_t side_max = 5;     // largest item side in bin units
   int32_t height_step = 0;  // kContinuous: heights are multiples of this (0: any integer)
+  // Generated sides take the values side_min, side_min + side_step, ..., side_max (1: every
+  // integer); side_max - side_min must be a multiple of it. Not with height_step or the cuts.
+  int32_t side_step = 1;
   DensityKind density_kind = DensityKind::kConstant;
   float density = 1.0f;           // kConstant
   int32_t sequence_length = 150;  // generated sequences (kUniformSet, kContinuous)
@@ -82,8 +85,12 @@ struct Setting {
   int32_t MinItemSide() const { return items.side_min; }
   // Validates every field; the message names the field.
   Status Validate() const;
-  // A one-line human summary.
+  // A one-line human summary: the name, Definition() and the leaf cap.
   std::string Describe() const;
+  // What a policy trained on this setting learned from: bin, orientations, stability, scheme and
+  // item source, without the name and the capacities. Checkpoints keep it, so a preset whose
+  // meaning changed, or an override at evaluation, is reported (docs/settings.md).
+  std::string Definition() const;
 };
 
 // The named presets of docs/settings.md ("pct-s1", "zhao-cut2-o1", ...).

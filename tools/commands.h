@@ -11,6 +11,7 @@ namespace packtree::cli {
 
 struct EvalOptions {
   std::string setting, policy, sequences, dump;
+  std::string density = "file";  // a sequence file's densities: "file" or "setting"
   std::vector<std::string> overrides;
   int64_t first = 0, count = -1;
   uint64_t seed = 1;

@@ -24,6 +24,11 @@ void AddEvalCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--policy", opt->policy, "heuristic:NAME or a checkpoint FILE.h5")
       ->default_val("heuristic:first-fit");
   cmd->add_option("--sequences", opt->sequences, "Sequence CSV (seq,idx,l,w,h[,density])");
+  cmd->add_option("--density", opt->density,
+                  "Densities of a --sequences file that has a density column: file (the "
+                  "column's) or setting (the setting's constant items.density)")
+      ->check(CLI::IsMember({"file", "setting"}))
+      ->default_val("file");
   cmd->add_option("--first", opt->first, "First sequence of the file to use (0-based position)")
       ->default_val(0);
   cmd->add_option(
@@ -43,6 +48,33 @@ void AddEvalCommand(CLI::App& app, std::function<int()>& run) {
                 "back to the environment's first-fit candidate and the episode ends only when "
                 "the environment has no candidate)");
   cmd->callback([opt, &run] { run = [opt] { return RunEval(*opt); }; });
+}
+
+// Which densities the items of a sequence file carry (the file's column or the setting's
+// constant), as --density chose; returns the note to print ("" when there is no choice to tell).
+static StatusOr<std::string> ApplyDensityChoice(const EvalOptions& o, const Setting& setting,
+                                                bool file_has_density, SequenceFile* seqs) {
+  const bool constant = setting.items.density_kind == DensityKind::kConstant;
+  char value[32];
+  std::snprintf(value, sizeof value, "%g", setting.items.density);
+  if (o.density == "setting") {
+    if (!constant)
+      return InvalidArgument("--density setting: " + setting.name +
+                             " draws densities at random (items.density_kind=uniform01); a "
+                             "sequence file needs its own density column");
+    for (auto& seq : seqs->sequences)
+      for (auto& item : seq) item.density = setting.items.density;
+    return file_has_density ? o.sequences + " has a density column: using " + setting.name +
+                                  "'s constant density " + value + " instead (--density setting)"
+                            : std::string();
+  }
+  if (file_has_density && constant)
+    return o.sequences + " has a density column: using the file's densities, not " +
+           setting.name + "'s constant " + value + " (--density setting uses the setting's)";
+  if (!file_has_density && !constant)
+    return o.sequences + " has no density column: every item has density 1 (" + setting.name +
+           " draws densities U(0,1] for generated sequences)";
+  return std::string();
 }
 
 int RunEval(const EvalOptions& o) {
@@ -66,6 +98,9 @@ int RunEval(const EvalOptions& o) {
     const int64_t n = o.count < 0 ? total - o.first : std::min<int64_t>(o.count, total - o.first);
     seqs.ids.assign(f->ids.begin() + o.first, f->ids.begin() + o.first + n);
     seqs.sequences.assign(f->sequences.begin() + o.first, f->sequences.begin() + o.first + n);
+    StatusOr<std::string> note = ApplyDensityChoice(o, setting, f->has_density, &seqs);
+    if (!note.ok()) return Fail(note.status());
+    if (!note->empty()) std::fprintf(stderr, "packtree: note: %s\n", note->c_str());
   } else {
     const int64_t n = o.count < 0 ? 2000 : o.count;
     if (n <= 0) return Fail(InvalidArgument("--count must be positive"));

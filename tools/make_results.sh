@@ -108,7 +108,18 @@ NOTES
 }
 
 HEURISTICS="random dbl hm lsah lsah-ref onlinebph-first onlinebph macs br br-paper bestfit-ep bmf"
-SETTINGS="pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 zhao-cut1-o1 zhao-cut2-o1 seed-e1 seed-e2"
+SETTINGS="pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 zhao-cut1-o1 zhao-cut2-o1 zhao-rs-o6 zhao-cut1-o6 zhao-cut2-o6 seed-e1 seed-e2 seed-c1 seed-c2"
+# The public Zhao et al. test file of a zhao-* setting (zhao-cut2-o6 -> cut2).
+zhao_file() { local b=${1#zhao-}; echo "$DATA/${b%-o[16]}.csv"; }
+# tagged TABLE ROW args...: one eval, its JSON line tagged {"table": TABLE, "row": ROW}.
+tagged() {
+  local table=$1 row=$2
+  shift 2
+  echo "== $table $row $*" >&2
+  "$PACKTREE" eval "$@" --json 2>/dev/null | tail -1 |
+    python3 -c 'import json,sys; r=json.loads(sys.stdin.read()); r["table"]=sys.argv[1]; r["row"]=sys.argv[2]; print(json.dumps(r))' \
+      "$table" "$row" >>"$JSONL"
+}
 
 if [[ -n ${REUSE_JSONL:-} ]]; then
   JSONL=$REUSE_JSONL
@@ -124,12 +135,8 @@ for setting in $SETTINGS; do
       bestfit-ep) args+=(--set scheme=ep --set capacity.max_candidates=1000) ;;
     esac
     case $setting in
-      zhao-*)
-        base=${setting#zhao-}
-        base=${base%-o1}
-        args+=(--sequences "$DATA/$base.csv" --first 1 --count "$COUNT")
-        ;;
-      seed-e*)
+      zhao-*) args+=(--sequences "$(zhao_file "$setting")" --first 1 --count "$COUNT") ;;
+      seed-*)
         if [[ $h == macs ]]; then args+=(--count "$MACS_SEED_E_COUNT" --seed "$SEED");
         else args+=(--count "$COUNT" --seed "$SEED"); fi
         ;;
@@ -151,8 +158,49 @@ for setting in $SETTINGS; do
   model=models/$setting.h5
   [[ -f $model ]] || continue
   echo "== $setting $model" >&2
-  "$PACKTREE" eval --setting "$setting" --policy "$model" --count "$COUNT" --seed "$SEED" --json |
-    tail -1 >>"$JSONL"
+  case $setting in
+    zhao-*) src=(--sequences "$(zhao_file "$setting")" --first 1 --count "$COUNT") ;;
+    *) src=(--count "$COUNT" --seed "$SEED") ;;
+  esac
+  "$PACKTREE" eval --setting "$setting" --policy "$model" "${src[@]}" --json | tail -1 >>"$JSONL"
+done
+# The seed paper's Table 1 (seed-e1 = Experiment 1, seed-e2 = Experiment 2): each heuristic the
+# paper lists, as the PCT repository's code runs it (its rule, the episode ends when the rule
+# finds nothing: --end-on-fallback; random draws grid positions) and as our rulebook runs it
+# (the stated rule, falling back to the scheme's other candidates); and the learned policies.
+for setting in seed-e1 seed-e2; do
+  e=(--setting "$setting" --set capacity.max_ems=1024 --seed "$SEED")
+  tagged table1 "random|pct" "${e[@]}" --policy heuristic:random --set scheme=fc --count "$COUNT"
+  tagged table1 "random|ours" "${e[@]}" --policy heuristic:random --count "$COUNT"
+  tagged table1 "onlinebph|pct" "${e[@]}" --policy heuristic:onlinebph-first --end-on-fallback --count "$COUNT"
+  tagged table1 "onlinebph|ours" "${e[@]}" --policy heuristic:onlinebph --count "$COUNT"
+  tagged table1 "lsah|pct" "${e[@]}" --policy heuristic:lsah-ref --end-on-fallback --count "$COUNT"
+  tagged table1 "lsah|ours" "${e[@]}" --policy heuristic:lsah --count "$COUNT"
+  tagged table1 "macs|pct" "${e[@]}" --policy heuristic:macs --end-on-fallback --count "$MACS_SEED_E_COUNT"
+  tagged table1 "macs|ours" "${e[@]}" --policy heuristic:macs --count "$MACS_SEED_E_COUNT"
+done
+# seed-e1/e2 are pct-s1/s2 scaled by ten (the same sequences times ten), so the pct-s1/s2
+# policies run unchanged; each beside its own setting, at its training cap of 50 (pct-s1) / 100.
+tagged table1 "learned|pct-s1.h5" --setting seed-e1 --policy models/pct-s1.h5 --count "$COUNT" --seed "$SEED" --set capacity.max_candidates=50
+tagged table1 "same|pct-s1.h5" --setting pct-s1 --policy models/pct-s1.h5 --count "$COUNT" --seed "$SEED" --set capacity.max_candidates=50
+tagged table1 "learned|pct-s2.h5" --setting seed-e2 --policy models/pct-s2.h5 --count "$COUNT" --seed "$SEED"
+tagged table1 "same|pct-s2.h5" --setting pct-s2 --policy models/pct-s2.h5 --count "$COUNT" --seed "$SEED"
+for setting in seed-e1 seed-e2; do
+  [[ -f models/$setting.h5 ]] && tagged table1 "learned|$setting.h5" --setting "$setting" --policy "models/$setting.h5" --count "$COUNT" --seed "$SEED"
+done
+# The seed paper's Table 2 (RS / CUT-2; Experiment 1 = 2 orientations, 2 = 6): our policies on the
+# public test files, under Zhao et al.'s rule (the presets') and under pct-massflow (the PCT
+# code's); pct-s1/s2 transferred beside them.
+for setting in zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o6 zhao-cut1-o6 zhao-cut2-o6; do
+  f=(--sequences "$(zhao_file "$setting")" --first 1 --count "$COUNT")
+  models=()
+  [[ -f models/$setting.h5 ]] && models+=("models/$setting.h5")
+  if [[ $setting == *-o6 ]]; then models+=(models/pct-s2.h5); else models+=(models/pct-s1.h5); fi
+  for m in "${models[@]}"; do
+    for rule in zhao-area pct-massflow; do
+      tagged table2 "$setting|$m|$rule" --setting "$setting" --policy "$m" "${f[@]}" --set stability=$rule
+    done
+  done
 done
 wall=$(( $(date +%s) - start ))
 # CPU seconds of all the evals (user + sys of the children): divided by 2, the wall time this takes
@@ -170,12 +218,15 @@ rows = [json.loads(l) for l in open(jsonl) if l.strip()]
 run = next(r for r in rows if "wall_seconds" in r and "setting" not in r)
 wall = run["wall_seconds"]
 rows = [r for r in rows if "setting" in r]
+heur = "random dbl hm lsah lsah-ref onlinebph-first onlinebph macs br br-paper bestfit-ep bmf".split()
+settings = ("pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 "
+            "zhao-cut1-o1 zhao-cut2-o1 zhao-rs-o6 zhao-cut1-o6 zhao-cut2-o6 seed-e1 seed-e2 "
+            "seed-c1 seed-c2").split()
+tables = [r for r in rows if "table" in r]
+rows = [r for r in rows if "table" not in r]
 learned = [r for r in rows if not r["policy"].startswith("heuristic:")]
 rows = [r for r in rows if r["policy"].startswith("heuristic:")]
 cell = {(r["setting"], r["policy"].split(":", 1)[1]): r for r in rows}
-heur = "random dbl hm lsah lsah-ref onlinebph-first onlinebph macs br br-paper bestfit-ep bmf".split()
-settings = ("pct-s1 pct-s2 pct-s3 pct-c1 pct-c2 zhao-rs zhao-cut1 zhao-cut2 zhao-rs-o1 "
-            "zhao-cut1-o1 zhao-cut2-o1 seed-e1 seed-e2").split()
 # Reference figures (../shared/BENCHMARKS.md): the PCT repository's heuristic code on pct-s1/s2,
 # and the seed paper's Table 1 (Experiment 1 / 2) on seed-e1/e2.
 ref = {
@@ -247,6 +298,64 @@ for r in sorted(learned, key=lambda r: settings.index(r["setting"])):
 missing = [s for s in published if s not in {r["setting"] for r in learned}]
 if missing:
     L.append(f"\nNo trained checkpoint yet for: {', '.join(missing)}.")
+# The seed paper's Table 1 and Table 2, side by side with ours.
+t1 = {(r["setting"], r["row"]): r for r in tables if r["table"] == "table1"}
+def fig(r):
+    if r is None: return "— | —"
+    star = "*" if r["episodes"] != int(count) else ""
+    return f"{100 * r['utilization']:.1f}{star} | {r['num']:.1f}"
+L.append("\n## The seed paper's Table 1 (seed-e1 = Experiment 1, seed-e2 = Experiment 2)\n")
+L.append("seed-e1 / seed-e2 are PCT's discrete settings 1 / 2 on a 100-unit grid (docs/settings.md). "
+         "Each heuristic the paper lists runs two ways: **PCT code**, the PCT repository's version "
+         "of the rule (onlinebph-first, lsah-ref; random over grid positions, `scheme=fc`), ending "
+         "the episode when its own rule finds nothing (`--end-on-fallback`), which the paper says "
+         "it used; **ours**, the rule as its paper states it (onlinebph, lsah, macs; random over the "
+         "EMS candidates), falling back to the scheme's other candidates. "
+         f"{count} sequences (`--seed 1`; macs {macs_count}, marked *), `capacity.max_ems=1024`. "
+         "The paper's figures are its Table 1 (N = 30). Uti in %, Num = items packed.\n")
+L.append("| method | paper Exp. 1 Uti / Num | PCT code Uti | Num | ours Uti | Num | paper Exp. 2 Uti / Num | PCT code Uti | Num | ours Uti | Num |")
+L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+paper1 = {"random": ("35.7", "14.9", "38.1", "15.7"), "onlinebph": ("50.4", "20.1", "60.2", "24.4"),
+          "lsah": ("51.5", "20.8", "64.5", "25.6"), "macs": ("57.7", "22.6", "50.8", "20.1")}
+for h, (u1, n1, u2, n2) in paper1.items():
+    L.append(f"| {h} | {u1} / {n1} | " + fig(t1.get(("seed-e1", h + "|pct"))) + " | "
+             + fig(t1.get(("seed-e1", h + "|ours"))) + f" | {u2} / {n2} | "
+             + fig(t1.get(("seed-e2", h + "|pct"))) + " | " + fig(t1.get(("seed-e2", h + "|ours"))) + " |")
+L.append("\nLearned (greedy, the same sequences; the paper's learned rows are from its Table 1):\n")
+L.append("| method | Exp. 1 Uti | Num | Exp. 2 Uti | Num |")
+L.append("|---|---|---|---|---|")
+for name, u1, n1, u2, n2 in [("Zhao et al. (paper)", 49.1, 19.6, 56.5, 22.6), ("PCT (paper)", 70.8, 27.5, 77.8, 29.6),
+                             ("Xiong et al. (paper)", 72.6, 28.3, 75.6, 28.9), ("Ours (paper)", 75.3, 28.8, 78.1, 30.1)]:
+    L.append(f"| {name} | {u1} | {n1} | {u2} | {n2} |")
+for label, k1, k2 in [("packtree pct-s1.h5 / pct-s2.h5 (trained on pct-s1 / pct-s2)", "learned|pct-s1.h5", "learned|pct-s2.h5"),
+                      ("the same policies on pct-s1 / pct-s2 (same sequences / 10)", "same|pct-s1.h5", "same|pct-s2.h5"),
+                      ("packtree seed-e1.h5 / seed-e2.h5", "learned|seed-e1.h5", "learned|seed-e2.h5")]:
+    a, b = t1.get(("seed-e1", k1)) or t1.get(("pct-s1", k1)), t1.get(("seed-e2", k2)) or t1.get(("pct-s2", k2))
+    if a is None and b is None: continue
+    L.append(f"| {label} | " + fig(a) + " | " + fig(b) + " |")
+t2 = [r for r in tables if r["table"] == "table2"]
+if t2:
+    L.append("\n## The seed paper's Table 2 (RS / CUT-2) and Zhao et al. 2021\n")
+    L.append("Our policies on the public Zhao et al. test files (`--first 1 --count "
+             f"{count}`), each under Zhao et al.'s rule (`zhao-area`, the presets') and under the PCT "
+             "code's `pct-massflow` (which the seed paper most likely ran; `--set stability=...`). "
+             "Experiment 1 = 2 orientations, Experiment 2 = 6 (the `-o6` presets). Paper figures: "
+             "the seed paper's full method (Exp. 1 RS 65.3 / CUT-2 75.3, Exp. 2 70.7 / 76.6) and "
+             "Zhao et al. 2021 with 2 orientations under zhao-area (RS 62.1, CUT-1 76.2, CUT-2 70.2). "
+             "The training commands are in learned_results.md.\n")
+    paper2 = {"zhao-rs": "65.3 (seed) / 62.1 (Zhao)", "zhao-cut1": "— / 76.2 (Zhao)",
+              "zhao-cut2": "75.3 (seed) / 70.2 (Zhao)", "zhao-rs-o6": "70.7 (seed)",
+              "zhao-cut1-o6": "—", "zhao-cut2-o6": "76.6 (seed)"}
+    L.append("| test file (setting) | policy | zhao-area Uti | Num | pct-massflow Uti | Num | paper |")
+    L.append("|---|---|---|---|---|---|---|")
+    seen = []
+    for r in t2:
+        st, m, rule = r["row"].split("|")
+        if (st, m) not in seen: seen.append((st, m))
+    by = {tuple(r["row"].split("|")): r for r in t2}
+    for st, m in seen:
+        L.append(f"| {st} | `{m}` | " + fig(by.get((st, m, "zhao-area"))) + " | "
+                 + fig(by.get((st, m, "pct-massflow"))) + f" | {paper2.get(st, '—')} |")
 L.append("\n# Heuristic baselines")
 for s in settings:
     L.append(f"\n## {s}\n")

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <type_traits>
+#include <utility>
 
 namespace packtree::train {
 
@@ -19,6 +20,7 @@ template <typename F>
 void ForEachField(TrainConfig& c, F f) {
   f("setting", c.setting);
   f("overrides", c.setting_overrides);
+  f("setting_definition", c.setting_definition);
   f("seed", c.seed);
   f("steps", c.steps);
   f("minutes", c.minutes);
@@ -152,7 +154,15 @@ Status TrainConfig::Validate() const {
   if (checkpoint_every <= 0) return bad("checkpoint_every", "must be positive");
   if (replay_every < 0 || replay_max_transitions < 0) return bad("replay_every", "must be >= 0");
   if (steps < 0 || minutes < 0) return bad("steps", "budget must be >= 0");
-  return ResolveSetting().status().ok() ? Status::Ok() : ResolveSetting().status();
+  StatusOr<Setting> resolved = ResolveSetting();
+  if (!resolved.ok()) return resolved.status();
+  if (!setting_definition.empty() && setting_definition != resolved->Definition())
+    return bad("setting_definition",
+               "'" + setting_definition + "' does not match what " + setting +
+                   " resolves to now ('" + resolved->Definition() +
+                   "'): the preset changed since this config was written (docs/settings.md); "
+                   "remove the field to train on the present definition");
+  return Status::Ok();
 }
 
 double TrainConfig::LearningRateAt(int64_t env_steps) const {
@@ -166,6 +176,10 @@ double TrainConfig::LearningRateAt(int64_t env_steps) const {
 std::string TrainConfig::ToJson() const {
   json j;
   TrainConfig copy = *this;
+  if (copy.setting_definition.empty()) {
+    StatusOr<Setting> resolved = ResolveSetting();
+    if (resolved.ok()) copy.setting_definition = resolved->Definition();
+  }
   ForEachField(copy, [&](const char* name, auto& field) { j[name] = field; });
   return j.dump(2);
 }
@@ -199,6 +213,15 @@ StatusOr<TrainConfig> TrainConfig::FromJson(const std::string& text, const std::
     });
     if (!found) return InvalidArgument(origin + ": unknown field '" + it.key() + "'");
     if (!st.ok()) return st;
+  }
+  // Configs written before setting_definition existed, on the presets renamed since.
+  if (c.setting_definition.empty()) {
+    for (const auto& [old_name, new_name] : {std::pair<const char*, const char*>{"seed-e1", "seed-c1"},
+                                             {"seed-e2", "seed-c2"}})
+      if (c.setting == old_name) {
+        c.setting_renamed_from = old_name;
+        c.setting = new_name;
+      }
   }
   return c;
 }

@@ -16,6 +16,14 @@ struct TrainConfig {
   // Problem.
   std::string setting = "pct-s1";
   std::vector<std::string> setting_overrides;  // key=value for the Setting (core/setting.h)
+  // Setting::Definition() of the resolved setting. ToJson fills it in when empty, so every
+  // checkpoint and replay file records what its policy was trained on; Validate refuses a config
+  // whose setting no longer resolves to it (a preset that changed meaning since).
+  std::string setting_definition;
+  // Not in the JSON: set by FromJson when an old config (one without setting_definition) names a
+  // preset that has since been renamed (seed-e1 -> seed-c1, seed-e2 -> seed-c2); `setting` then
+  // holds the new name and this the name the file used.
+  std::string setting_renamed_from;
   uint64_t seed = 1;
   // Budget: stop at whichever comes first (0 = no limit).
   int64_t steps = 2'000'000;  // environment steps

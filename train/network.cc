@@ -118,6 +118,21 @@ std::vector<std::string> TrainingSettingNotes(const std::string& path, const Tra
     notes.push_back(path + " was trained on " + config.setting + " and is evaluated on " +
                     setting.name);
   StatusOr<Setting> trained = config.ResolveSetting();
+  if (!config.setting_renamed_from.empty() && config.setting_renamed_from == setting.name) {
+    notes.push_back(path + " was trained on " + setting.name +
+                    " as defined before that name went to the seed paper's Table 1 environment: "
+                    "it was trained on what is now " + config.setting +
+                    (trained.ok() ? " (" + trained->Definition() + ")" : std::string()) +
+                    "; " + setting.name + " is now " + setting.Definition() +
+                    " (docs/settings.md)");
+  } else {
+    const std::string was = !config.setting_definition.empty()
+                                 ? config.setting_definition
+                                 : (trained.ok() ? trained->Definition() : std::string());
+    if (!was.empty() && was != setting.Definition())
+      notes.push_back(path + " was trained on " + was + "; it is evaluated on " +
+                      setting.Definition());
+  }
   if (trained.ok() && trained->capacity.max_candidates != setting.capacity.max_candidates)
     notes.push_back(path + " was trained with capacity.max_candidates=" +
                     std::to_string(trained->capacity.max_candidates) + " and is evaluated with " +

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "core/environment.h"
+#include "train/config.h"
 #include "rollout/env_batch.h"
 
 namespace packtree::train {
@@ -851,23 +852,17 @@ rollout::StateView ReplayData::View(int64_t t) const {
 // Config and verification
 
 StatusOr<Setting> SettingFromConfigJson(const std::string& config_json) {
-  nlohmann::json config = nlohmann::json::parse(config_json, nullptr, /*allow_exceptions=*/false);
-  if (config.is_discarded() || !config.is_object())
-    return InvalidArgument("config JSON is not a JSON object");
-  if (!config.contains("setting") || !config["setting"].is_string())
+  nlohmann::json j = nlohmann::json::parse(config_json, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) return InvalidArgument("config JSON is not a JSON object");
+  if (!j.contains("setting") || !j["setting"].is_string())
     return InvalidArgument("config JSON has no string field \"setting\"");
-  PACKTREE_ASSIGN_OR_RETURN(Setting setting, NamedSetting(config["setting"].get<std::string>()));
-  if (config.contains("overrides")) {
-    const nlohmann::json& overrides = config["overrides"];
-    if (!overrides.is_array())
-      return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
-    for (const auto& o : overrides) {
-      if (!o.is_string())
-        return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
-      PACKTREE_RETURN_IF_ERROR(ApplyOverride(setting, o.get<std::string>()));
-    }
-  }
-  PACKTREE_RETURN_IF_ERROR(setting.Validate());
+  // The one resolution rule of TrainConfig (old names of renamed presets included).
+  PACKTREE_ASSIGN_OR_RETURN(TrainConfig config, TrainConfig::FromJson(config_json, "config JSON"));
+  PACKTREE_ASSIGN_OR_RETURN(Setting setting, config.ResolveSetting());
+  if (!config.setting_definition.empty() && config.setting_definition != setting.Definition())
+    return FailedPrecondition("config JSON: written on '" + config.setting_definition + "', " +
+                              config.setting + " now resolves to '" + setting.Definition() +
+                              "' (the preset changed meaning)");
   return setting;
 }
 

@@ -98,7 +98,7 @@ std::vector<Setting> Variety() {
           Named("pct-c2", {"scheme=ems", "capacity.max_candidates=10"}),
           Named("zhao-cut1", {"scheme=cp"}),
           Named("zhao-cut2"),
-          Named("seed-e2", {"stability=com-hull"})};
+          Named("seed-c2", {"stability=com-hull"})};
 }
 
 TEST(Determinism, SameSeedSamePlacementsBitForBit) {

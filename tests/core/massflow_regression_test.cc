@@ -171,12 +171,12 @@ TEST(MassflowRegression, Case7CentreOnTheEdgeBetweenTwoSupporters) {
            9});
 }
 
-// Case 8: seed-e1, scheme=ems, seed 1, episode 824. Step 20 loads box 19 (centre x = 56, the
-// edge between its contacts with boxes 3 and 5) at x = 56: the centre stays on the edge, so the
+// Case 8: seed-c1 (then named seed-e1), scheme=ems, seed 1, episode 824. Step 20 loads box 19
+// (centre x = 56, the edge between its contacts with boxes 3 and 5) at x = 56: the centre stays on the edge, so the
 // lever rule splits box 19's stack between boxes 3 and 5, and box 5 tips; core sent it all to
 // box 3.
 TEST(MassflowRegression, Case8CentreOnTheEdgeBetweenTwoSupportersLargeBin) {
-  RunCase({"seed-e1",
+  RunCase({"seed-c1",
            {{0, 89, 0, 22, 11, 49},   {22, 50, 0, 38, 50, 15},  {22, 0, 0, 48, 22, 15},
             {22, 0, 15, 34, 31, 19},  {22, 62, 15, 39, 38, 10}, {56, 0, 15, 10, 32, 19},
             {22, 0, 34, 24, 13, 25},  {0, 42, 0, 14, 47, 23},   {0, 67, 23, 20, 22, 18},

@@ -98,5 +98,83 @@ TEST(ItemSource, RejectsItemsLargerThanTheBin) {
   EXPECT_TRUE(ValidateSequenceForSetting(s, {{{2, 10, 2}, 1.0f}}, 0).ok());
 }
 
+TEST(ItemSource, SideStepDrawsEveryValueOfItsGridAndNothingElse) {
+  Setting s = *NamedSetting("pct-s1");
+  ASSERT_TRUE(ApplyOverride(s, "bin=100x100x100").ok());
+  ASSERT_TRUE(ApplyOverride(s, "items.side_min=10").ok());
+  ASSERT_TRUE(ApplyOverride(s, "items.side_max=50").ok());
+  ASSERT_TRUE(ApplyOverride(s, "items.side_step=10").ok());
+  ASSERT_TRUE(ApplyOverride(s, "capacity.max_ems=1024").ok());
+  ASSERT_TRUE(s.Validate().ok()) << s.Validate().message();
+  std::set<std::tuple<int, int, int>> types;
+  std::set<int> sides;
+  for (uint64_t k = 0; k < 20; ++k)
+    for (const Item& it : *GenerateSequence(s, 7, k)) {
+      types.insert({it.size.l, it.size.w, it.size.h});
+      for (int32_t d : {it.size.l, it.size.w, it.size.h}) sides.insert(d);
+    }
+  EXPECT_EQ(sides, (std::set<int>{10, 20, 30, 40, 50}));
+  EXPECT_EQ(types.size(), 125u);  // 3,000 draws over 125 equally likely types
+  // Step 1 is the default and draws exactly what the setting drew before the key existed.
+  Setting a = *NamedSetting("seed-c1"), b = a;
+  ASSERT_TRUE(ApplyOverride(b, "items.side_step=1").ok());
+  for (uint64_t k = 0; k < 3; ++k) {
+    const ItemSequence x = *GenerateSequence(a, 3, k), y = *GenerateSequence(b, 3, k);
+    ASSERT_EQ(x.size(), y.size());
+    for (size_t i = 0; i < x.size(); ++i) EXPECT_TRUE(x[i].size == y[i].size);
+  }
+  EXPECT_NE(s.Definition().find("sides 10..50 step 10"), std::string::npos) << s.Definition();
+}
+
+TEST(ItemSource, SideStepIsValidated) {
+  auto message = [](const std::string& preset, std::vector<std::string> overrides) {
+    Setting s = *NamedSetting(preset);
+    for (const auto& kv : overrides) {
+      Status st = ApplyOverride(s, kv);
+      if (!st.ok()) return st.message();
+    }
+    return s.Validate().message();
+  };
+  EXPECT_NE(message("seed-e1", {"items.side_step=0"}).find("out of range"), std::string::npos);
+  EXPECT_NE(message("seed-e1", {"items.side_step=15"}).find("field 'items.side_step' must divide"),
+            std::string::npos);
+  EXPECT_NE(message("pct-c1", {"items.side_step=100"}).find("cannot be combined with height_step"),
+            std::string::npos);
+  EXPECT_NE(message("zhao-cut2", {"items.side_step=3"}).find("not to the cut generators"),
+            std::string::npos);
+  EXPECT_EQ(message("seed-e1", {"items.side_step=20"}), "");  // 10, 30, 50
+}
+
+TEST(Setting, SeedPresetsAreTheTable1EnvironmentAndTheOldOnesAreRenamed) {
+  const Setting e1 = *NamedSetting("seed-e1"), e2 = *NamedSetting("seed-e2");
+  const Setting c1 = *NamedSetting("seed-c1"), c2 = *NamedSetting("seed-c2");
+  EXPECT_EQ(e1.items.kind, ItemSourceKind::kUniformSet);
+  EXPECT_EQ(e1.items.side_step, 10);
+  EXPECT_EQ(e1.orientation_count, 2);
+  EXPECT_EQ(e1.stability, StabilityRule::kPctMassflow);
+  EXPECT_EQ(e2.orientation_count, 6);
+  EXPECT_EQ(e2.stability, StabilityRule::kNone);
+  EXPECT_EQ(e2.items.side_step, 10);
+  // The old seed-e1/e2: integer sides uniform in [10, 50], mass-flow stability, 2 / 6 orientations.
+  for (const Setting* c : {&c1, &c2}) {
+    EXPECT_EQ(c->items.kind, ItemSourceKind::kContinuous);
+    EXPECT_EQ(c->items.side_step, 1);
+    EXPECT_EQ(c->items.side_min, 10);
+    EXPECT_EQ(c->items.side_max, 50);
+    EXPECT_EQ(c->stability, StabilityRule::kPctMassflow);
+    EXPECT_TRUE(c->bin == (Size3{100, 100, 100}));
+  }
+  EXPECT_EQ(c1.orientation_count, 2);
+  EXPECT_EQ(c2.orientation_count, 6);
+  EXPECT_NE(e1.Definition(), c1.Definition());
+  // The 6-orientation variants of the Zhao et al. presets.
+  for (const char* name : {"zhao-rs-o6", "zhao-cut1-o6", "zhao-cut2-o6"}) {
+    StatusOr<Setting> z = NamedSetting(name);
+    ASSERT_TRUE(z.ok()) << name;
+    EXPECT_EQ(z->orientation_count, 6);
+    EXPECT_EQ(z->stability, StabilityRule::kZhaoArea);
+  }
+}
+
 }  // namespace
 }  // namespace packtree

@@ -13,3 +13,7 @@ packtree_add_test(train_trainer_test SOURCES trainer_test.cc DEPS packtree::trai
 # The encoder option (sw-gan / gat / reference): config, network layout, training, checkpoint.
 packtree_add_test(train_encoder_option_test SOURCES encoder_option_test.cc DEPS packtree::train
   LABELS train)
+
+# What a checkpoint was trained on: setting_definition, renamed presets, eval notes.
+packtree_add_test(train_setting_definition_test SOURCES setting_definition_test.cc
+  DEPS packtree::train LABELS train)
