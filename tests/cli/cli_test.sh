@@ -102,6 +102,20 @@ expect_note "pct-s1.h5 was trained with capacity.max_candidates=50 and is evalua
 expect_note "pct-s1.h5 was trained on pct-s1 and is evaluated on pct-s3" \
   eval --setting pct-s3 --policy "$src/models/pct-s1.h5" --count 3 --set capacity.max_candidates=50
 expect_note "" eval --setting pct-s1 --policy "$src/models/pct-s1.h5" --count 3 --set capacity.max_candidates=50
+# Densities of a sequence file: eval says which it uses whenever there is a choice.
+printf 'seq,idx,l,w,h,density\n0,0,2,2,2,0.5\n0,1,3,3,3,2\n' >"$tmp/dens.csv"
+expect_note "dens.csv has a density column: using the file's densities, not pct-s1's constant 1" \
+  eval --setting pct-s1 --sequences "$tmp/dens.csv"
+expect_note "dens.csv has a density column: using pct-s1's constant density 1 instead" \
+  eval --setting pct-s1 --sequences "$tmp/dens.csv" --density setting
+expect_note "s1.csv has no density column: every item has density 1" \
+  eval --setting pct-s3 --sequences "$tmp/s1.csv"
+expect_note "" eval --setting pct-s1 --sequences "$tmp/s1.csv"
+expect_fail "--density setting: pct-s3 draws densities at random" \
+  eval --setting pct-s3 --sequences "$tmp/dens.csv" --density setting
+# A policy committed under the old name seed-e1 (now seed-c1) says so on the new seed-e1.
+expect_note "was trained on seed-e1 as defined before that name went to the seed paper's Table 1" \
+  eval --setting seed-e1 --policy "$src/models/seed-c1.h5" --count 2
 expect_ok settings
 expect_ok eval --help
 # packtree plot: overlays train_log.csv files; bad logs name the file and line, write nothing.
