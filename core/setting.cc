@@ -362,4 +362,11 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
   return Status::Ok();  // cross-field checks: Setting::Validate once all overrides are applied
 }
 
+StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides) {
+  PACKTREE_ASSIGN_OR_RETURN(Setting s, NamedSetting(name));
+  for (const auto& kv : overrides) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));
+  PACKTREE_RETURN_IF_ERROR(s.Validate());
+  return s;
+}
+
 }  // namespace packtree

@@ -103,4 +103,8 @@ std::vector<std::string> NamedSettingNames();
 // as items.side_min and items.side_max does not matter).
 Status ApplyOverride(Setting& setting, const std::string& key_value);
 
+// The named preset with `overrides` (key=value) applied in order, validated: the one resolution
+// rule of the CLI, TrainConfig and the replay reader.
+StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides);
+
 }  // namespace packtree

@@ -16,9 +16,8 @@ namespace packtree::cli {
 // Prints "packtree: <message>" to stderr and returns exit code 1.
 int Fail(const Status& status);
 
-// The named setting with every --set key=value override applied.
-StatusOr<Setting> ResolveSetting(const std::string& name,
-                                 const std::vector<std::string>& overrides);
+// The named setting with every --set key=value override applied: packtree::ResolveSetting
+// (core/setting.h), found from this namespace unqualified.
 
 // "heuristic:NAME" or a checkpoint FILE.h5; `notes` (optional) receives the checkpoint's
 // differences from `setting` (train::LoadNetworkPolicy).

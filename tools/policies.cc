@@ -13,14 +13,6 @@ int Fail(const Status& status) {
   return 1;
 }
 
-StatusOr<Setting> ResolveSetting(const std::string& name,
-                                 const std::vector<std::string>& overrides) {
-  PACKTREE_ASSIGN_OR_RETURN(Setting s, NamedSetting(name));
-  for (const auto& kv : overrides) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));
-  PACKTREE_RETURN_IF_ERROR(s.Validate());
-  return s;
-}
-
 StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
                                              std::vector<std::string>* notes) {
   const std::string prefix = "heuristic:";

@@ -235,10 +235,7 @@ StatusOr<TrainConfig> TrainConfig::FromFile(const std::string& path) {
 }
 
 StatusOr<Setting> TrainConfig::ResolveSetting() const {
-  PACKTREE_ASSIGN_OR_RETURN(Setting s, NamedSetting(setting));
-  for (const auto& kv : setting_overrides) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));
-  PACKTREE_RETURN_IF_ERROR(s.Validate());
-  return s;
+  return packtree::ResolveSetting(setting, setting_overrides);
 }
 
 }  // namespace packtree::train
