@@ -140,74 +140,49 @@ std::string Setting::Describe() const {
 
 namespace {
 
-Setting Discrete10(const std::string& name, int orientations, StabilityRule rule) {
+// A cubic bin of side `bin`, items of `kind` with sides in [side_min, side_max], the EMS scheme.
+Setting Preset(const std::string& name, int32_t bin, int orientations, StabilityRule rule,
+               ItemSourceKind kind, int32_t side_min, int32_t side_max, int32_t length) {
   Setting s;
   s.name = name;
-  s.bin = {10, 10, 10};
+  s.bin = {bin, bin, bin};
   s.orientation_count = orientations;
   s.stability = rule;
-  s.items.kind = ItemSourceKind::kUniformSet;
-  s.items.side_min = 1;
-  s.items.side_max = 5;
-  s.items.sequence_length = 150;
+  s.items.kind = kind;
+  s.items.side_min = side_min;
+  s.items.side_max = side_max;
+  s.items.sequence_length = length;
+  if (bin > 10) s.capacity.max_ems = 1024;  // large bins fragment into more spaces than 10^3 ones
   return s;
 }
 
+Setting Discrete10(const std::string& name, int orientations, StabilityRule rule) {
+  return Preset(name, 10, orientations, rule, ItemSourceKind::kUniformSet, 1, 5, 150);
+}
+
 Setting Continuous1000(const std::string& name, int orientations, StabilityRule rule) {
-  Setting s;
-  s.name = name;
-  s.bin = {1000, 1000, 1000};
-  s.orientation_count = orientations;
-  s.stability = rule;
-  s.items.kind = ItemSourceKind::kContinuous;
-  s.items.side_min = 100;
-  s.items.side_max = 500;
-  s.items.sequence_length = 150;
+  Setting s = Preset(name, 1000, orientations, rule, ItemSourceKind::kContinuous, 100, 500, 150);
   s.fc_stride = 10;
-  s.capacity.max_ems = 1024;  // large bins fragment into more spaces than 10^3 ones
   return s;
 }
 
 Setting Zhao(const std::string& name, ItemSourceKind kind, int orientations) {
-  Setting s = Discrete10(name, orientations, StabilityRule::kZhaoArea);
-  s.items.kind = kind;
-  s.items.side_min = 2;
-  s.items.side_max = 5;
-  s.items.sequence_length = 100;
-  return s;
+  return Preset(name, 10, orientations, StabilityRule::kZhaoArea, kind, 2, 5, 100);
 }
 
 // The seed paper's Table 1 environment: a 100^3 bin, sides uniform over {10, 20, 30, 40, 50}
 // (PCT's discrete item set scaled by ten, the reading that reproduces the paper's heuristic rows).
 Setting SeedTable1(const std::string& name, int orientations, StabilityRule rule) {
-  Setting s;
-  s.name = name;
-  s.bin = {100, 100, 100};
-  s.orientation_count = orientations;
-  s.stability = rule;
-  s.items.kind = ItemSourceKind::kUniformSet;
-  s.items.side_min = 10;
-  s.items.side_max = 50;
+  Setting s = Preset(name, 100, orientations, rule, ItemSourceKind::kUniformSet, 10, 50, 150);
   s.items.side_step = 10;
-  s.items.sequence_length = 150;
-  s.capacity.max_ems = 1024;
   return s;
 }
 
 // Our first reading of the seed paper (integer sides uniform in [10, 50]); named seed-e1/e2
 // until the Table 1 environment took those names.
 Setting SeedContinuous(const std::string& name, int orientations) {
-  Setting s;
-  s.name = name;
-  s.bin = {100, 100, 100};
-  s.orientation_count = orientations;
-  s.stability = StabilityRule::kPctMassflow;
-  s.items.kind = ItemSourceKind::kContinuous;  // integer sides uniform in [10, 50]
-  s.items.side_min = 10;
-  s.items.side_max = 50;
-  s.items.sequence_length = 150;
-  s.capacity.max_ems = 1024;
-  return s;
+  return Preset(name, 100, orientations, StabilityRule::kPctMassflow, ItemSourceKind::kContinuous,
+                10, 50, 150);
 }
 
 std::vector<Setting> AllPresets() {
