@@ -14,6 +14,24 @@ set(PACKTREE_SANITIZE "" CACHE STRING "Sanitizers: empty, address (ASan+UBSan) o
 option(PACKTREE_BUILD_TESTS "Build the tests" ON)
 option(PACKTREE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PACKTREE_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang only)" OFF)
+option(PACKTREE_WERROR "Treat compiler warnings as errors (tools/test.sh turns it on)" OFF)
+# Parts (docs/architecture.md, "Build options"). core/ and kernels/ are always built; each part
+# finds its own dependencies, so a core + kernels build needs only Eigen.
+include(CMakeDependentOption)
+option(PACKTREE_BUILD_ROLLOUT "Build rollout/ (EnvBatch; needs oneTBB)" ON)
+cmake_dependent_option(PACKTREE_BUILD_TRAIN "Build train/ (needs rollout, HDF5, nlohmann-json)" ON
+                       "PACKTREE_BUILD_ROLLOUT" OFF)
+cmake_dependent_option(PACKTREE_BUILD_TOOLS "Build the packtree command line (needs train, CLI11)"
+                       ON "PACKTREE_BUILD_TRAIN" OFF)
+option(PACKTREE_BUILD_DEPLOY "Build deploy/ (a placeholder interface target today)" ON)
+option(PACKTREE_BUILD_PYTHON "Build the Python module (python/; not there yet)" OFF)
+# OpenCV draws the PNGs: training curves (train/plot.cc) and `packtree render` (tools/render.cc).
+# Without it the trainer skips the curve PNG with a message (the CSV log is still written) and
+# `packtree render` / `packtree plot` fail with a message.
+option(PACKTREE_WITH_OPENCV "Draw PNGs (training curves, packtree render) with OpenCV" ON)
+if(PACKTREE_BUILD_PYTHON AND NOT EXISTS ${PROJECT_SOURCE_DIR}/python/CMakeLists.txt)
+  message(FATAL_ERROR "PACKTREE_BUILD_PYTHON: there is no python/ module yet")
+endif()
 
 if(PACKTREE_NATIVE)
   add_compile_options(-march=native)
@@ -34,14 +52,16 @@ if(PACKTREE_BUILD_FUZZERS)  # docs/reliability.md: every library gets coverage +
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(TBB REQUIRED)
-find_package(HDF5 REQUIRED COMPONENTS C CXX)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-find_package(CLI11 REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
-find_package(Threads REQUIRED)
+if(PACKTREE_WERROR)
+  add_compile_options(-Werror)
+endif()
+# Static libraries that a shared C library or a Python module can link. Our own symbols are
+# never interposed, so -fno-semantic-interposition keeps GCC inlining across functions of one
+# translation unit as it does without -fPIC (the kernels' speed depends on it).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" OR CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_compile_options(-fno-semantic-interposition)
+endif()
 
 # One library target per top-level folder: packtree_add_library(core SOURCES ... DEPS ...)
 # creates packtree_core with the alias packtree::core and the repository root on the include path.
@@ -55,10 +75,21 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(kernels)
-add_subdirectory(rollout)
-add_subdirectory(train)
-add_subdirectory(deploy)
-add_subdirectory(tools)
+if(PACKTREE_BUILD_ROLLOUT)
+  add_subdirectory(rollout)
+endif()
+if(PACKTREE_BUILD_TRAIN)
+  add_subdirectory(train)
+endif()
+if(PACKTREE_BUILD_DEPLOY)
+  add_subdirectory(deploy)
+endif()
+if(PACKTREE_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(PACKTREE_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(PACKTREE_BUILD_TESTS)
   enable_testing()

@@ -1,3 +1,4 @@
+# The packing world: standard library only (no Eigen, TBB, HDF5 or OpenCV).
 packtree_add_library(core
   SOURCES
     candidates.cc
@@ -11,5 +12,4 @@ packtree_add_library(core
     random.cc
     setting.cc
     stability.cc
-    workspace.cc
-  DEPS Eigen3::Eigen)
+    workspace.cc)

@@ -1,3 +1,4 @@
+find_package(TBB REQUIRED)
 packtree_add_library(rollout
   SOURCES
     env_batch.cc

@@ -1,6 +1,15 @@
 # Test tree mirrors the source tree; each folder owns its own CMakeLists.txt.
+# A folder's tests are built with the part they test (the build options of the top level).
+set(PACKTREE_TESTS_core ON)
+set(PACKTREE_TESTS_kernels ON)
+set(PACKTREE_TESTS_rollout ${PACKTREE_BUILD_ROLLOUT})
+set(PACKTREE_TESTS_stress ${PACKTREE_BUILD_ROLLOUT})
+set(PACKTREE_TESTS_train ${PACKTREE_BUILD_TRAIN})
+set(PACKTREE_TESTS_deploy ${PACKTREE_BUILD_DEPLOY})
+set(PACKTREE_TESTS_tools ${PACKTREE_BUILD_TOOLS})
+set(PACKTREE_TESTS_cli ${PACKTREE_BUILD_TOOLS})
 foreach(dir core kernels rollout train deploy tools cli stress)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+  if(PACKTREE_TESTS_${dir} AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
 endforeach()

@@ -1,4 +1,15 @@
-add_executable(packtree packtree_main.cc eval.cc policies.cc bench.cc train_command.cc render.cc render_command.cc replay_command.cc)
+find_package(TBB REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(packtree packtree_main.cc eval.cc policies.cc bench.cc train_command.cc
+                        render_command.cc replay_command.cc)
 target_link_libraries(packtree PRIVATE packtree::core packtree::rollout packtree::train TBB::tbb CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_include_directories(packtree PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(packtree PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
+# The packing renderer (render.cc: `packtree render`, `packtree replay render`) needs OpenCV;
+# without it those commands fail with a message.
+if(PACKTREE_WITH_OPENCV)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+  target_sources(packtree PRIVATE render.cc)
+  target_compile_definitions(packtree PRIVATE PACKTREE_HAVE_OPENCV=1)
+  target_link_libraries(packtree PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
+endif()

@@ -2,12 +2,15 @@
 #include <algorithm>
 #include <cstdio>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 
 #include "core/formats.h"
 #include "tools/cli_common.h"
 #include "tools/commands.h"
+#ifdef PACKTREE_HAVE_OPENCV  // PACKTREE_WITH_OPENCV (tools/CMakeLists.txt)
+#include <opencv2/imgcodecs.hpp>
+
 #include "tools/render.h"
+#endif
 
 namespace packtree::cli {
 
@@ -20,6 +23,10 @@ struct RenderOptions {
 };
 
 int RunRender(const RenderOptions& o) {
+#ifndef PACKTREE_HAVE_OPENCV
+  return Fail(FailedPrecondition(
+      "render: " + o.out + " not written, this build has no OpenCV (PACKTREE_WITH_OPENCV=OFF)"));
+#else
   StatusOr<Setting> setting = ResolveSetting(o.setting, o.overrides);
   if (!setting.ok()) return Fail(setting.status());
   StatusOr<PlacementFile> file = ReadPlacementsCsv(o.placements);
@@ -56,6 +63,7 @@ int RunRender(const RenderOptions& o) {
   std::fprintf(stderr, "wrote %s (%d x %d, %zu episode%s)\n", o.out.c_str(), sheet.cols, sheet.rows,
                panels.size(), panels.size() == 1 ? "" : "s");
   return 0;
+#endif
 }
 
 }  // namespace

@@ -12,7 +12,7 @@
 #include "tools/commands.h"
 #include "train/replay_io.h"
 
-#if __has_include("tools/render.h")
+#ifdef PACKTREE_HAVE_OPENCV  // PACKTREE_WITH_OPENCV (tools/CMakeLists.txt)
 #include <opencv2/imgcodecs.hpp>
 
 #include "tools/render.h"
@@ -254,7 +254,8 @@ int Render(const ReplayOptions& o) {
               static_cast<long long>(o.episode), boxes.size());
   return 0;
 #else
-  return Fail(FailedPrecondition("replay render: this build has no packing renderer"));
+  return Fail(FailedPrecondition(
+      "replay render: this build has no packing renderer (no OpenCV: PACKTREE_WITH_OPENCV=OFF)"));
 #endif
 }
 

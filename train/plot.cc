@@ -3,11 +3,14 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#ifdef PACKTREE_HAVE_OPENCV  // PACKTREE_WITH_OPENCV (train/CMakeLists.txt)
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#endif
 
 namespace packtree::train {
 
+#ifdef PACKTREE_HAVE_OPENCV
 namespace {
 
 const cv::Scalar kColours[] = {{200, 80, 30},  {40, 140, 40}, {30, 30, 200},
@@ -71,6 +74,7 @@ void Panel(cv::Mat& img, cv::Rect r, const char* xlabel, bool by_time,
 }
 
 }  // namespace
+#endif  // PACKTREE_HAVE_OPENCV
 
 bool ParseCurveRow(const std::string& line, int64_t* update, CurvePoint* point) {
   long long u = 0, steps = 0;
@@ -105,6 +109,10 @@ StatusOr<std::vector<CurvePoint>> ReadCurveCsv(const std::string& path) {
 Status WriteCurvesPng(const std::string& path, const std::string& title,
                       const std::vector<std::string>& labels,
                       const std::vector<std::vector<CurvePoint>>& runs) {
+#ifndef PACKTREE_HAVE_OPENCV
+  return FailedPrecondition(path +
+                            ": not written, this build has no OpenCV (PACKTREE_WITH_OPENCV=OFF)");
+#else
   cv::Mat img(420, 1000, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(img, title, {20, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   Panel(img, {60, 50, 420, 300}, "environment steps", false, runs);
@@ -134,11 +142,20 @@ Status WriteCurvesPng(const std::string& path, const std::string& title,
     return IoError(path + ": cannot rename the PNG into place");
   }
   return Status::Ok();
+#endif
 }
 
 Status WriteCurvePng(const std::string& path, const std::string& title,
                      const std::vector<CurvePoint>& points) {
+#ifndef PACKTREE_HAVE_OPENCV
+  std::fprintf(stderr,
+               "%s: skipped, this build has no OpenCV (PACKTREE_WITH_OPENCV=OFF); the training log "
+               "CSV holds the same curve\n",
+               path.c_str());
+  return Status::Ok();
+#else
   return WriteCurvesPng(path, title, {title}, {points});
+#endif
 }
 
 }  // namespace packtree::train

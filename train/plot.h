@@ -1,5 +1,5 @@
-// Training curves drawn with OpenCV: utilization (training episodes and greedy validation)
-// against environment steps and against wall time, side by side.
+// Training curves drawn with OpenCV (optional, see WriteCurvePng): utilization (training episodes
+// and greedy validation) against environment steps and against wall time, side by side.
 #pragma once
 
 #include <cstdint>
@@ -29,7 +29,10 @@ bool ParseCurveRow(const std::string& line, int64_t* update, CurvePoint* point);
 StatusOr<std::vector<CurvePoint>> ReadCurveCsv(const std::string& path);
 
 // Writes a PNG (atomically); `title` goes in the caption. Several runs can be overlaid with
-// WriteCurvesPng (one colour each, labels in the legend).
+// WriteCurvesPng (one colour each, labels in the legend). In a build without OpenCV
+// (PACKTREE_WITH_OPENCV=OFF) WriteCurvePng, the trainer's curve, prints that the PNG is skipped
+// and returns OK (the train_log.csv holds the same data); WriteCurvesPng returns
+// FailedPrecondition.
 Status WriteCurvePng(const std::string& path, const std::string& title,
                      const std::vector<CurvePoint>& points);
 Status WriteCurvesPng(const std::string& path, const std::string& title,

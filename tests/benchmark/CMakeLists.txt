@@ -1,8 +1,16 @@
 # Every *_bench.cc here is one Google Benchmark program (not part of ctest).
+# replay_bench needs train/ and is skipped without it; kernels_bench compares with an Eigen product.
 find_package(benchmark REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 file(GLOB PACKTREE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
 foreach(src ${PACKTREE_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
+  if(name STREQUAL "replay_bench" AND NOT TARGET packtree_train)
+    continue()
+  endif()
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE packtree::core packtree::kernels packtree::train benchmark::benchmark benchmark::benchmark_main)
+  target_link_libraries(${name} PRIVATE packtree::core packtree::kernels Eigen3::Eigen benchmark::benchmark benchmark::benchmark_main)
+  if(TARGET packtree_train)
+    target_link_libraries(${name} PRIVATE packtree::train)
+  endif()
 endforeach()

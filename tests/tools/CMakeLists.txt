@@ -1,5 +1,8 @@
-# Tests of the command-line tools' libraries (pictures of packings).
-packtree_add_test(tools_render_test
-  SOURCES render_test.cc ${PROJECT_SOURCE_DIR}/tools/render.cc
-  DEPS packtree::core opencv_core opencv_imgproc opencv_imgcodecs
-  LABELS tools)
+# Tests of the command-line tools' libraries (pictures of packings; needs OpenCV).
+if(PACKTREE_WITH_OPENCV)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+  packtree_add_test(tools_render_test
+    SOURCES render_test.cc ${PROJECT_SOURCE_DIR}/tools/render.cc
+    DEPS packtree::core opencv_core opencv_imgproc opencv_imgcodecs
+    LABELS tools)
+endif()

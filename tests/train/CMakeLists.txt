@@ -1,10 +1,10 @@
+find_package(nlohmann_json 3 REQUIRED)
 add_library(packtree_train_test_fixture STATIC replay_fixture.cc)
 target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json)
 
 foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
   packtree_add_test(train_${name} SOURCES ${name}.cc
-    DEPS packtree_train_test_fixture packtree::train ${HDF5_C_LIBRARIES} LABELS train)
-  target_include_directories(train_${name} PRIVATE ${HDF5_INCLUDE_DIRS})
+    DEPS packtree_train_test_fixture packtree::train packtree_hdf5 LABELS train)
 endforeach()
 
 # The trainer (determinism, resume, checkpoint as a policy, config).
