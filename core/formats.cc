@@ -92,7 +92,10 @@ Status ReadGroupedCsv(const std::string& path, const std::vector<std::string_vie
       if (ok && nf == n_required + 1) ok = Trim(fields[n_required]) == optional;
       if (!ok) {
         std::string want;
-        for (auto c : columns) want += (want.empty() ? "" : ",") + std::string(c);
+        for (auto c : columns) {
+          if (!want.empty()) want += ',';
+          want += c;
+        }
         return InvalidArgument(
             at(line_no) + "header must be '" + want + "'" +
             (optional.empty() ? "" : " optionally followed by '," + std::string(optional) + "'") +

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up, build and run every test (docs/reliability.md):
-#   1. Release build, the whole suite (labels core, kernels, rollout, train, cli, fuzz, stress; the
-#      stress run is bounded by PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
+#   1. Release build with -Werror (PACKTREE_WERROR), the whole suite (labels core, kernels,
+#      rollout, train, tools, cli, fuzz, stress; the stress run is bounded by
+#      PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
 #   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress`;
 #   3. ThreadSanitizer build, the rollout and train tests on one CPU (the HDF5 writer thread and
 #      other std::threads; oneTBB is not instrumented, see docs/reliability.md);
@@ -34,7 +35,8 @@ run_stage() {
 }
 
 release() {
-  PACKTREE_BUILD_DIR=build bash tools/setup.sh -DPACKTREE_BUILD_TESTS=ON
+  # -DPACKTREE_WERROR=ON: the build must stay free of compiler warnings (docs/testing.md).
+  PACKTREE_BUILD_DIR=build bash tools/setup.sh -DPACKTREE_BUILD_TESTS=ON -DPACKTREE_WERROR=ON
   cd build && ctest --output-on-failure -j"$jobs" --timeout 1800
 }
 

@@ -1,3 +1,12 @@
+// GCC 12 with AVX-512 (-march=native here) reports about 270 -Wmaybe-uninitialized for `__Y`
+// inside avx512fintrin.h wherever Eigen's products below are inlined: the intrinsics'
+// `__m512 __Y = __Y;` (an intentionally undefined register) is a known false positive of
+// GCC 12 (GCC bug 105593, fixed in GCC 13). The diagnostic is issued at the intrinsic's line
+// in the system header, not at ours, so it is switched off for this translation unit, before
+// the includes; this file holds only the Eigen wrapper and a plain reference loop.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include "kernels/internal/matmul.h"
 
 #include <Eigen/Core>
