@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 
 #include "core/status.h"
 #include "kernels/internal/matmul.h"
@@ -122,13 +123,37 @@ struct PaddedTail {
   alignas(kVectorBytes) T bias[kLanes];
 };
 
-// Fills the padded column tail of w (in x out, ldw), or returns null when out is a whole
-// number of vectors or in exceeds kMaxIn (scalar tail).
+// Largest matrix copied for a transposed operand (64 KiB).
 template <typename T>
-PaddedTail<T>* PadTail(int in, int out, const T* w, int ldw, PaddedTail<T>* padded) {
+constexpr int kMaxCopiedMatrix = 64 * 1024 / sizeof(T);
+
+// The scratch of the fast paths: the padded column tail and a transposed copy of an operand
+// (W^T in LinearBackward, b^T in TileGemm). These used to be stack arrays (up to 96 KiB per
+// call), too much for the small thread stacks a C API or Python caller may run us on; now each
+// thread allocates one block on the heap, sized for the largest case, on its first use and keeps
+// it for its lifetime, so no call allocates after the first. It holds nothing between calls.
+// The tail and the matrix are separate members: TileGemm pads tails of b^T, LinearBackward pads
+// tails of W^T.
+template <typename T>
+struct Scratch {
+  PaddedTail<T> tail;
+  alignas(kVectorBytes) T matrix[kMaxCopiedMatrix<T>];
+};
+
+template <typename T>
+Scratch<T>& ThreadScratch() {
+  thread_local const std::unique_ptr<Scratch<T>> scratch = std::make_unique<Scratch<T>>();
+  return *scratch;
+}
+
+// Fills the padded column tail of w (in x out, ldw) in the thread's scratch, or returns null
+// when out is a whole number of vectors or in exceeds kMaxIn (scalar tail).
+template <typename T>
+PaddedTail<T>* PadTail(int in, int out, const T* w, int ldw) {
   using Tail = PaddedTail<T>;
   const int tail_cols = out % Tail::kLanes;
   if (tail_cols == 0 || in > Tail::kMaxIn) return nullptr;
+  PaddedTail<T>* padded = &ThreadScratch<T>().tail;
   const int j0 = out - tail_cols;
   for (int k = 0; k < in; ++k) {
     for (int l = 0; l < Tail::kLanes; ++l) {
@@ -217,13 +242,12 @@ void RowMatMul(int rows, int in, int out, const T* x, int ldx, const T* w, int l
     }
     return;
   }
-  // The tail's w and bias padded to full vectors (on the stack; no allocation).
-  PaddedTail<T> padded;
-  PaddedTail<T>* tail = PadTail(in, out, w, ldw, &padded);
+  // The tail's w and bias padded to full vectors (thread scratch; no allocation).
+  PaddedTail<T>* tail = PadTail(in, out, w, ldw);
   if (tail) {
     const int tail_cols = out % PaddedTail<T>::kLanes;
     for (int l = 0; l < PaddedTail<T>::kLanes; ++l)
-      padded.bias[l] = bias && l < tail_cols ? bias[out - tail_cols + l] : T(0);
+      tail->bias[l] = bias && l < tail_cols ? bias[out - tail_cols + l] : T(0);
   }
   // Row tiles: 6 rows x 4 vectors where there are 32 vector registers (24 accumulators), else
   // 4 rows; then 2-row and 1-row tiles for the rest.
@@ -255,12 +279,11 @@ void TileProduct(int m, int n, int k, const T* x, int ldx, const T* w, int ldw, 
                  bool accumulate) {
   constexpr int kBlock = 256;
   constexpr int kRows = kVectorBytes == 64 ? 6 : 4;
-  PaddedTail<T> padded;
   for (int k0 = 0; k0 < k; k0 += kBlock) {
     const int kb = std::min(kBlock, k - k0);
     const T* xb = kTransX ? x + static_cast<size_t>(k0) * ldx : x + k0;
     const T* wb = w + static_cast<size_t>(k0) * ldw;
-    const PaddedTail<T>* tail = PadTail(kb, n, wb, ldw, &padded);
+    const PaddedTail<T>* tail = PadTail(kb, n, wb, ldw);
     const bool acc = accumulate || k0 > 0;
     auto row = [&](int i) { return kTransX ? xb + i : xb + static_cast<size_t>(i) * ldx; };
     int i = 0;
@@ -282,10 +305,6 @@ void TileProduct(int m, int n, int k, const T* x, int ldx, const T* w, int ldw, 
   }
 }
 
-// Largest matrix copied to the stack for a transposed operand (64 KiB).
-template <typename T>
-constexpr int kMaxStackMatrix = 64 * 1024 / sizeof(T);
-
 }  // namespace
 
 namespace internal {
@@ -302,9 +321,9 @@ bool TileGemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int l
     }
     return true;
   }
-  // op(b) = b^T with b (n x k): copied to the stack as (k x n) when small.
-  if (static_cast<int64_t>(k) * n > kMaxStackMatrix<T>) return false;
-  alignas(kVectorBytes) T bt[kMaxStackMatrix<T>];
+  // op(b) = b^T with b (n x k): copied to the thread scratch as (k x n) when small.
+  if (static_cast<int64_t>(k) * n > kMaxCopiedMatrix<T>) return false;
+  T* bt = ThreadScratch<T>().matrix;
   for (int j = 0; j < n; ++j) {
     for (int p = 0; p < k; ++p) bt[p * n + j] = b[static_cast<size_t>(j) * ldb + p];
   }
@@ -330,8 +349,8 @@ void LinearBackward(int rows, int in, int out, const T* x, const T* w, const T* 
                     T* db) {
   if (rows == 0) return;
   // Fast path: the register-tile kernels (dw over blocks of rows; dx = dy W^T with W^T copied
-  // to the stack when it is small); reference path and large W: internal::Gemm.
-  constexpr int kMaxStackWeights = kMaxStackMatrix<T>;  // 128 x 128 floats
+  // to the thread scratch when it is small); reference path and large W: internal::Gemm.
+  constexpr int kMaxCopiedWeights = kMaxCopiedMatrix<T>;  // 128 x 128 floats
   const bool fast = !UseReference();
   if (fast) {
     TileProduct<T, true>(in, out, rows, x, in, dy, out, dw, out, /*accumulate=*/true);
@@ -345,8 +364,8 @@ void LinearBackward(int rows, int in, int out, const T* x, const T* w, const T* 
     }
   }
   if (!dx) return;
-  if (fast && in * out <= kMaxStackWeights) {
-    alignas(kVectorBytes) T wt[kMaxStackWeights];  // W^T (out x in)
+  if (fast && in * out <= kMaxCopiedWeights) {
+    T* wt = ThreadScratch<T>().matrix;  // W^T (out x in)
     for (int k = 0; k < in; ++k) {
       for (int j = 0; j < out; ++j) wt[j * in + k] = w[static_cast<size_t>(k) * out + j];
     }

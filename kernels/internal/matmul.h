@@ -24,8 +24,8 @@ void Gemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda, 
           T* c, int ldc, bool accumulate);
 
 // The fast path of Gemm on the register tiles of RowMatMul (no packing): op(a) = a or a^T,
-// op(b) = b, or b^T copied to the stack when k x n is at most 64 KiB. Returns false (nothing
-// done) for a^T b^T and larger b^T, which Gemm leaves to Eigen.
+// op(b) = b, or b^T copied to the thread scratch (linear.cc) when k x n is at most 64 KiB. Returns
+// false (nothing done) for a^T b^T and larger b^T, which Gemm leaves to Eigen.
 template <typename T>
 bool TileGemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda, const T* b,
               int ldb, T* c, int ldc, bool accumulate);
