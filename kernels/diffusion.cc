@@ -242,6 +242,41 @@ void Denoiser<T>::Sample(const T* params, int num_states, int num_candidates, co
   }
 }
 
+template <typename T>
+Status Denoiser<T>::TryPredict(const T* params, int rows, const T* x_t, const int* t,
+                               const int* context, const T* hbar, T* eps_hat) {
+  const DenoiserConfig& c = config_;
+  if (rows < 0) return InvalidArgument("Denoiser::Predict: negative rows");
+  if (rows > c.max_rows)
+    return CapacityExceeded("Denoiser::Predict: " + std::to_string(rows) +
+                            " rows exceed max_rows = " + std::to_string(c.max_rows));
+  for (int r = 0; r < rows; ++r) {
+    if (t[r] < 1 || t[r] > c.steps)
+      return InvalidArgument("Denoiser::Predict: row " + std::to_string(r) + " has timestep " +
+                             std::to_string(t[r]) + ", outside 1.." + std::to_string(c.steps));
+  }
+  Predict(params, rows, x_t, t, context, hbar, eps_hat);
+  return Status::Ok();
+}
+
+template <typename T>
+Status Denoiser<T>::TrySample(const T* params, int num_states, int num_candidates, const T* hbar,
+                              Rng* rngs, T* out, int ddim_steps, double eta) {
+  const DenoiserConfig& c = config_;
+  if (num_states < 0 || num_candidates < 0)
+    return InvalidArgument("Denoiser::Sample: negative num_states or num_candidates");
+  const int64_t rows = static_cast<int64_t>(num_states) * num_candidates;
+  if (rows > c.max_rows)
+    return CapacityExceeded(
+        "Denoiser::Sample: " + std::to_string(rows) +
+        " rows (states x candidates) exceed max_rows = " + std::to_string(c.max_rows));
+  if (ddim_steps < 0 || ddim_steps > c.steps)
+    return InvalidArgument("Denoiser::Sample: ddim_steps " + std::to_string(ddim_steps) +
+                           " outside 0.." + std::to_string(c.steps));
+  Sample(params, num_states, num_candidates, hbar, rngs, out, ddim_steps, eta);
+  return Status::Ok();
+}
+
 #define PACKTREE_INSTANTIATE(T)                                                               \
   template void DiffusionQSample<T>(const DiffusionSchedule&, int, int, const int*, const T*, \
                                     const T*, T*);                                            \

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "core/status.h"
 #include "kernels/linear.h"
 #include "kernels/parameter_store.h"
 #include "kernels/random.h"
@@ -91,6 +92,16 @@ class Denoiser {
   // to last. rngs: one generator per state. hbar (num_states x context_dim).
   void Sample(const T* params, int num_states, int num_candidates, const T* hbar, Rng* rngs, T* out,
               int ddim_steps = 0, double eta = 0.0);
+
+  // Predict and Sample abort beyond max_rows (a programmer error of a caller that sized the
+  // denoiser for its own batches). For sizes from outside (a C API, a Python module) the Try
+  // versions check first and return kCapacityExceeded (rows beyond max_rows) or
+  // kInvalidArgument (negative counts, a timestep outside 1..steps, ddim_steps outside
+  // 0..steps); on an error nothing is computed.
+  Status TryPredict(const T* params, int rows, const T* x_t, const int* t, const int* context,
+                    const T* hbar, T* eps_hat);
+  Status TrySample(const T* params, int num_states, int num_candidates, const T* hbar, Rng* rngs,
+                   T* out, int ddim_steps = 0, double eta = 0.0);
 
  private:
   // eps_ (rows x action_dim) = eps_theta(x, t, hbar) with the split first layer.

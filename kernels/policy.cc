@@ -1,6 +1,7 @@
 #include "kernels/policy.h"
 
 #include <algorithm>
+#include <string>
 
 #include "core/status.h"
 #include "kernels/segments.h"
@@ -140,6 +141,78 @@ void PolicyNetwork<T>::Forward(const T* params, const PolicyBatch<T>& batch, T* 
                     log_probs);
   value_->Forward(params, b, hbar_.data(), values);
   batch_ = &batch;
+}
+
+template <typename T>
+Status PolicyNetwork<T>::CheckBatch(const PolicyBatch<T>& batch, bool keep_for_backward) const {
+  const PolicyConfig& c = config_;
+  const int b = batch.num_states;
+  auto capacity = [](const char* what, int64_t value, const char* field, int64_t limit) {
+    return CapacityExceeded("PolicyNetwork: " + std::to_string(value) + " " + what + " exceed " +
+                            field + " = " + std::to_string(limit));
+  };
+  if (b < 0) return InvalidArgument("PolicyNetwork: negative num_states");
+  if (b > c.max_states) return capacity("states", b, "max_states", c.max_states);
+  if (!batch.node_offsets || !batch.cand_offsets)
+    return InvalidArgument("PolicyNetwork: node_offsets and cand_offsets are required");
+  if (batch.node_offsets[0] != 0 || batch.cand_offsets[0] != 0)
+    return InvalidArgument("PolicyNetwork: node_offsets and cand_offsets must start at 0");
+  int64_t pairs = 0;
+  int max_n = 0;
+  for (int s = 0; s < b; ++s) {
+    const int n = batch.node_offsets[s + 1] - batch.node_offsets[s];
+    if (n < 0 || batch.cand_offsets[s + 1] < batch.cand_offsets[s])
+      return InvalidArgument("PolicyNetwork: offsets decrease at state " + std::to_string(s));
+    max_n = std::max(max_n, n);
+    pairs += static_cast<int64_t>(n) * n;
+  }
+  const int rows = batch.node_offsets[b];
+  const int cands = batch.cand_offsets[b];
+  if (rows > c.max_rows) return capacity("nodes", rows, "max_rows", c.max_rows);
+  if (max_n > c.max_nodes_per_state)
+    return capacity("nodes in one state", max_n, "max_nodes_per_state", c.max_nodes_per_state);
+  if (keep_for_backward && pairs > c.max_pairs)
+    return capacity("attention pairs", pairs, "max_pairs", c.max_pairs);
+  if (cands > c.max_candidates)
+    return capacity("candidates", cands, "max_candidates", c.max_candidates);
+  const size_t types = static_cast<size_t>(embed_.num_types());
+  if (batch.type_rows.size() != types || batch.type_features.size() != types ||
+      batch.type_dst.size() != types)
+    return InvalidArgument("PolicyNetwork: one feature array per node type (" +
+                           std::to_string(types) + ")");
+  for (size_t k = 0; k < types; ++k) {
+    const int n = batch.type_rows[k];
+    if (n < 0) return InvalidArgument("PolicyNetwork: negative row count of a node type");
+    if (n > c.max_rows) return capacity("rows of one node type", n, "max_rows", c.max_rows);
+    if (n > 0 && (!batch.type_features[k] || !batch.type_dst[k]))
+      return InvalidArgument("PolicyNetwork: node type " + std::to_string(k) +
+                             " has rows but no features or node rows");
+    for (int i = 0; i < n; ++i) {
+      if (batch.type_dst[k][i] < 0 || batch.type_dst[k][i] >= rows)
+        return InvalidArgument("PolicyNetwork: node type " + std::to_string(k) + " row " +
+                               std::to_string(i) + " goes to a node outside the batch");
+    }
+  }
+  if (gan_ && c.lambda != 0 && rows > 0 && !batch.positions)
+    return InvalidArgument("PolicyNetwork: the SW-GAN distance penalty needs positions");
+  if (cands > 0 && !batch.cand_rows) return InvalidArgument("PolicyNetwork: cand_rows missing");
+  for (int s = 0; s < b; ++s) {
+    for (int j = batch.cand_offsets[s]; j < batch.cand_offsets[s + 1]; ++j) {
+      const int row = batch.cand_rows[j];
+      if (row < batch.node_offsets[s] || row >= batch.node_offsets[s + 1])
+        return InvalidArgument("PolicyNetwork: candidate " + std::to_string(j) +
+                               " is not a node of its state " + std::to_string(s));
+    }
+  }
+  return Status::Ok();
+}
+
+template <typename T>
+Status PolicyNetwork<T>::TryForward(const T* params, const PolicyBatch<T>& batch, T* log_probs,
+                                    T* values, bool keep_for_backward) {
+  PACKTREE_RETURN_IF_ERROR(CheckBatch(batch, keep_for_backward));
+  Forward(params, batch, log_probs, values, keep_for_backward);
+  return Status::Ok();
 }
 
 template <typename T>

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "core/status.h"
 #include "kernels/attention.h"
 #include "kernels/heads.h"
 #include "kernels/linear.h"
@@ -75,8 +76,18 @@ class PolicyNetwork {
   // embedding runs on blocks of whole states of about kBlockRows nodes, so the activations stay
   // in cache; the outputs are the same bit for bit (every step is per row or per state).
   // Candidates must be node rows of their own state.
+  // Forward checks the capacities of config() and aborts beyond them: a caller that sized the
+  // network for its own batches (train/, rollout/) has a programmer error there. Callers whose
+  // batches come from outside (a C API, a Python module) call TryForward.
   void Forward(const T* params, const PolicyBatch<T>& batch, T* log_probs, T* values,
                bool keep_for_backward);
+  // OK when `batch` fits the capacities (kCapacityExceeded naming the capacity and the value
+  // otherwise) and is well formed (kInvalidArgument: offsets that do not start at 0 or decrease,
+  // a feature array or node row missing, a candidate outside its state). O(nodes + candidates).
+  Status CheckBatch(const PolicyBatch<T>& batch, bool keep_for_backward) const;
+  // CheckBatch, then Forward; on an error nothing is computed.
+  Status TryForward(const T* params, const PolicyBatch<T>& batch, T* log_probs, T* values,
+                    bool keep_for_backward);
   // dlog_probs (C), dvalues (B) -> grads (accumulate). dhbar_extra (B x dim, or null) adds a
   // gradient on hbar from elsewhere (e.g. the denoiser's conditioning).
   void Backward(const T* params, T* grads, const T* dlog_probs, const T* dvalues,

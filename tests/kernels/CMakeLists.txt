@@ -7,3 +7,4 @@ packtree_add_test(kernels_diffusion_test SOURCES diffusion_test.cc DEPS packtree
 packtree_add_test(kernels_attention_test SOURCES attention_test.cc DEPS packtree::kernels LABELS kernels)
 packtree_add_test(kernels_fixtures_test SOURCES fixtures_test.cc DEPS packtree::kernels LABELS kernels)
 packtree_add_test(kernels_policy_test SOURCES policy_test.cc DEPS packtree::kernels LABELS kernels)
+packtree_add_test(kernels_library_traps_test SOURCES library_traps_test.cc DEPS packtree::kernels LABELS kernels)
