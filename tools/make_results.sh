@@ -73,37 +73,41 @@ empty rectangles of the levels below the item only: every floor placement scores
 placements win, the opposite of the rule. We sum all levels of the bin. The reference figure is
 also from 10 episodes only. Scoring rule, not noise.
 
-**seed-e1 / seed-e2 (seed paper Table 1; ours lower by 3-11 points for random, lsah and
-onlinebph-first, higher by 14.5 for macs on seed-e2).** Random explained, lsah and
-onlinebph-first partly. The seed paper does
-not publish its environment: its stability rule, whether Experiment 2 keeps stability with 6
-orientations, its candidate sets (it uses "publicly available implementations", i.e. the PCT
-code above) and its item distribution beyond a 100^3 bin. Ours are pct-massflow with 2 / 6
-orientations and integer sides uniform in [10, 50] (DESIGN.md). What we can say:
-(1) random: its gap is the candidate set of the random baseline, not the environment. Ours
-draws from every grid position (`scheme=fc`, as the PCT code's random does, which matches the
-PCT figure on pct-s1 exactly); on a 100 x 100 floor most grid positions leave unusable slivers.
-Drawn from a candidate scheme instead (2,000 sequences, same seeds): seed-e1 38.2% / 15.0 items
-with `scheme=ev`, 35.8% / 14.1 with `scheme=cp` (seed paper: 35.7% / 14.9); seed-e2 41.8% / 16.5
-(ev), 40.7% / 16.1 (cp) (seed paper: 38.1% / 15.7); EMS gives 43.4% and 48.0%. The volume per
-packed item is close (2.4% of the bin there, 2.5-2.6% here), consistent with the same item sizes.
-(2) it is not simply the stability rule: with `--set stability=none` on seed-e2 (2,000
-sequences) our lsah gives 52.1% and onlinebph-first 47.6%, lower than with pct-massflow, and
-onlinebph 61.3%; (3) the seed paper's macs is 7 points lower in Experiment 2 than in 1 while its
-lsah and onlinebph gain 10-13, consistent with the reference's macs scoring (above) rather than
-with ours (macs with stability=none on seed-e2, 30 sequences: 68.2%). Our onlinebph (the paper's
-rule) and macs on seed-e1 are within 2.5 points. The macs rows on seed-e1/e2 use 30 sequences
-(the seed paper's N = 30) because a decision costs 70-460 ms on a 100 x 100 grid.
-The checks: (1) `packtree eval --setting seed-e1 --policy heuristic:random --count 2000 --seed 1
---set capacity.max_ems=1024 --set scheme=ev` (and cp, ems; seed-e2); (2) and (3) `packtree eval
---setting seed-e2 --policy heuristic:NAME --count 2000 --seed 1 --set capacity.max_ems=1024 --set
-stability=none` (macs: `--count 30`). lsah-ref, the PCT code's rule that the seed paper most
-likely ran, is 2.2 / 6.8 points below the seed paper (49.3% / 57.7%, 2,000 sequences) instead of
-5.4 / 11.3 for the stated rule; onlinebph-first (the PCT code's rule) stays 6 / 8 points below.
-The PCT code's episode end does not explain them either: with `--end-on-fallback` lsah-ref falls
-to 43.4% / 52.6% and onlinebph-first to 39.3% / 47.9%, further below the seed paper, so its
-environment did not stop where the PCT heuristic code does.
-What remains is the seed paper's unpublished environment (stability rule, candidate sets).
+**Table 1 (seed-e1 / seed-e2 against the seed paper).** Run the PCT code's way, OnlineBPH and
+LSAH are within 1.5 points of the paper in both experiments, and their item counts within 1, which
+is what identifies the environment (PCT's discrete settings on a 100-unit grid). In the per-setting
+tables below the same rules run with our fallback (the episode ends only when the scheme has no
+candidate), which is why lsah-ref and onlinebph-first sit 10-14 points above the paper's figures
+there: those `gap` cells compare different episode ends. Three rows differ by more than 2 points:
+(1) **random** (PCT code 29.4% / 30.6%, paper 35.7% / 38.1%): open. The PCT code's random draws
+from every grid position; on PCT's own 10-unit grid that gives 38.2% (pct-s1, matching the PCT
+repository's figure), on the 100-unit grid the sliver-leaving positions are 100 times as many.
+Drawn from a candidate scheme instead it is 42.7% / 44.8% (`scheme=ev`), 43.9% / 46.8% (`cp`) and
+50.6% / 54.0% (EMS, the "ours" column), so no candidate set we have lands on the paper's figure;
+which random the paper ran is not said. (2) **macs** (ours 67.2% / 73.9% on 30 sequences, paper
+57.7% / 50.8%): the PCT code's MACS scores only the levels below the item's landing height (the
+pct-s1 / pct-s2 paragraph above), which favours high placements and explains a lower figure,
+most of all with 6 orientations; we keep the rule as stated and did not port that scoring. (3) the
+learned **pct-s2.h5** on seed-e2 (86.8%, paper 78.1%): the same policy and figures as on pct-s2,
+where it is above the published PCT (86.0%); the paper's own PCT row (77.8%) is 8 points below
+PCT's published setting-2 figure, so the paper's learned runs were weaker than PCT's published
+ones, not its environment harder. The checks: `packtree eval --setting seed-e1 --policy
+heuristic:random --count 2000 --seed 1 --set capacity.max_ems=1024 --set scheme=ev` (and cp;
+seed-e2).
+
+**seed-c1 / seed-c2** (integer sides in [10, 50], mass-flow; named seed-e1 / seed-e2 until the
+Table 1 environment was identified) have no published figures. Compared with the paper's Table 1,
+as they were, our heuristics sat 2-11 points below it; that comparison is superseded by the one
+above.
+
+**Table 2 (the Zhao et al. files).** The trained zhao-cut2 / zhao-rs policies under zhao-area miss
+Zhao et al.'s figures by 1.5 / 1.6 points (docs/learned_results.md: one run each, 45 / 30 minutes).
+Under pct-massflow, the rule the seed paper most likely used, the pct-s1 / pct-s2 policies
+(trained on other items) are above every figure of the seed paper's Table 2 (RS 72.8 / 81.3%,
+CUT-2 75.8 / 82.0% against 65.3 / 70.7% and 75.3 / 76.6%), and above the policies trained under
+zhao-area on these very items: a policy trained under the strict rule keeps its caution under the
+lax one. Under zhao-area the transferred pct-s1 policy is 7-13 points below the trained ones: it
+never learned that rule.
 NOTES
 }
 
@@ -176,7 +180,6 @@ for setting in seed-e1 seed-e2; do
   tagged table1 "onlinebph|ours" "${e[@]}" --policy heuristic:onlinebph --count "$COUNT"
   tagged table1 "lsah|pct" "${e[@]}" --policy heuristic:lsah-ref --end-on-fallback --count "$COUNT"
   tagged table1 "lsah|ours" "${e[@]}" --policy heuristic:lsah --count "$COUNT"
-  tagged table1 "macs|pct" "${e[@]}" --policy heuristic:macs --end-on-fallback --count "$MACS_SEED_E_COUNT"
   tagged table1 "macs|ours" "${e[@]}" --policy heuristic:macs --count "$MACS_SEED_E_COUNT"
 done
 # seed-e1/e2 are pct-s1/s2 scaled by ten (the same sequences times ten), so the pct-s1/s2
@@ -280,11 +283,13 @@ L.append("Columns: Uti = mean utilization (%), Var = variance of the utilization
          "BENCHMARKS.md) or the seed paper's Table 1 (seed-e1, seed-e2; 30 runs).\n")
 # The best published figures of trained policies (BENCHMARKS.md): PCT on pct-s1/s2/s3, the seed
 # paper on seed-e1/e2.
-published = {"pct-s1": 76.0, "pct-s2": 86.0, "pct-s3": 75.7, "seed-e1": 75.3, "seed-e2": 78.1}
+published = {"pct-s1": 76.0, "pct-s2": 86.0, "pct-s3": 75.7, "seed-e1": 75.3, "seed-e2": 78.1,
+             "zhao-rs": 62.1, "zhao-cut1": 76.2, "zhao-cut2": 70.2}
 L.append("\n## Trained policies\n")
 L.append("The committed checkpoints `models/<setting>.h5`, evaluated like the heuristics (greedy, "
          f"{count} sequences, `--seed 1`, the setting's default cap of 100 candidates); `published` is the "
-         "best published figure (PCT on pct-s*, the seed paper on seed-e*). The training commands "
+         "best published figure (PCT on pct-s*, the seed paper on seed-e*, Zhao et al. 2021 under its own "
+         "zhao-area rule on zhao-*; zhao-* policies run on the public test files). The training commands "
          "and wall times are in [learned_results.md](learned_results.md).\n")
 L.append("| setting | policy | Uti | Var | Num | ms | published | gap |")
 L.append("|---|---|---|---|---|---|---|---|")
@@ -297,7 +302,9 @@ for r in sorted(learned, key=lambda r: settings.index(r["setting"])):
              + ("" if pub is None else f"{u - pub:+.2f}") + " |")
 missing = [s for s in published if s not in {r["setting"] for r in learned}]
 if missing:
-    L.append(f"\nNo trained checkpoint yet for: {', '.join(missing)}.")
+    L.append(f"\nNo trained checkpoint yet for: {', '.join(missing)}"
+             + (" (seed-e1 / seed-e2 are pct-s1 / pct-s2 scaled by ten: the pct-s1 / pct-s2 policies "
+                "are their Table 1 rows below)" if "seed-e1" in missing else "") + ".")
 # The seed paper's Table 1 and Table 2, side by side with ours.
 t1 = {(r["setting"], r["row"]): r for r in tables if r["table"] == "table1"}
 def fig(r):
@@ -310,7 +317,9 @@ L.append("seed-e1 / seed-e2 are PCT's discrete settings 1 / 2 on a 100-unit grid
          "of the rule (onlinebph-first, lsah-ref; random over grid positions, `scheme=fc`), ending "
          "the episode when its own rule finds nothing (`--end-on-fallback`), which the paper says "
          "it used; **ours**, the rule as its paper states it (onlinebph, lsah, macs; random over the "
-         "EMS candidates), falling back to the scheme's other candidates. "
+         "EMS candidates), falling back to the scheme's other candidates. The PCT code's MACS "
+         "scores only the levels below the item (see the gap notes) and is not ported, so macs "
+         "has our rule only. "
          f"{count} sequences (`--seed 1`; macs {macs_count}, marked *), `capacity.max_ems=1024`. "
          "The paper's figures are its Table 1 (N = 30). Uti in %, Num = items packed.\n")
 L.append("| method | paper Exp. 1 Uti / Num | PCT code Uti | Num | ours Uti | Num | paper Exp. 2 Uti / Num | PCT code Uti | Num | ours Uti | Num |")
