@@ -337,6 +337,12 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
   return Status::Ok();  // cross-field checks: Setting::Validate once all overrides are applied
 }
 
+std::string RenamedPreset(const std::string& old_name) {
+  if (old_name == "seed-e1") return "seed-c1";
+  if (old_name == "seed-e2") return "seed-c2";
+  return "";
+}
+
 StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides) {
   PACKTREE_ASSIGN_OR_RETURN(Setting s, NamedSetting(name));
   for (const auto& kv : overrides) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));

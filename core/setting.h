@@ -103,6 +103,10 @@ std::vector<std::string> NamedSettingNames();
 // as items.side_min and items.side_max does not matter).
 Status ApplyOverride(Setting& setting, const std::string& key_value);
 
+// The present name of a preset that was renamed (seed-e1 -> seed-c1, seed-e2 -> seed-c2), for
+// files written before their setting_definition was recorded; "" for any other name.
+std::string RenamedPreset(const std::string& old_name);
+
 // The named preset with `overrides` (key=value) applied in order, validated: the one resolution
 // rule of the CLI, TrainConfig and the replay reader.
 StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides);

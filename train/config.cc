@@ -7,7 +7,6 @@
 #include <sstream>
 #include <stdexcept>
 #include <type_traits>
-#include <utility>
 
 namespace packtree::train {
 
@@ -215,13 +214,9 @@ StatusOr<TrainConfig> TrainConfig::FromJson(const std::string& text, const std::
     if (!st.ok()) return st;
   }
   // Configs written before setting_definition existed, on the presets renamed since.
-  if (c.setting_definition.empty()) {
-    for (const auto& [old_name, new_name] : {std::pair<const char*, const char*>{"seed-e1", "seed-c1"},
-                                             {"seed-e2", "seed-c2"}})
-      if (c.setting == old_name) {
-        c.setting_renamed_from = old_name;
-        c.setting = new_name;
-      }
+  if (c.setting_definition.empty() && !RenamedPreset(c.setting).empty()) {
+    c.setting_renamed_from = c.setting;
+    c.setting = RenamedPreset(c.setting);
   }
   return c;
 }

@@ -15,7 +15,6 @@
 #include <thread>
 
 #include "core/environment.h"
-#include "train/config.h"
 #include "rollout/env_batch.h"
 
 namespace packtree::train {
@@ -852,16 +851,30 @@ rollout::StateView ReplayData::View(int64_t t) const {
 // Config and verification
 
 StatusOr<Setting> SettingFromConfigJson(const std::string& config_json) {
-  nlohmann::json j = nlohmann::json::parse(config_json, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object()) return InvalidArgument("config JSON is not a JSON object");
-  if (!j.contains("setting") || !j["setting"].is_string())
+  // Any writer's JSON (the trainer's TrainConfig, or a tool's own): only these fields are read.
+  nlohmann::json config = nlohmann::json::parse(config_json, nullptr, /*allow_exceptions=*/false);
+  if (config.is_discarded() || !config.is_object())
+    return InvalidArgument("config JSON is not a JSON object");
+  if (!config.contains("setting") || !config["setting"].is_string())
     return InvalidArgument("config JSON has no string field \"setting\"");
-  // The one resolution rule of TrainConfig (old names of renamed presets included).
-  PACKTREE_ASSIGN_OR_RETURN(TrainConfig config, TrainConfig::FromJson(config_json, "config JSON"));
-  PACKTREE_ASSIGN_OR_RETURN(Setting setting, config.ResolveSetting());
-  if (!config.setting_definition.empty() && config.setting_definition != setting.Definition())
-    return FailedPrecondition("config JSON: written on '" + config.setting_definition + "', " +
-                              config.setting + " now resolves to '" + setting.Definition() +
+  std::vector<std::string> overrides;
+  if (config.contains("overrides")) {
+    const nlohmann::json& list = config["overrides"];
+    if (!list.is_array()) return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
+    for (const auto& o : list) {
+      if (!o.is_string())
+        return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
+      overrides.push_back(o.get<std::string>());
+    }
+  }
+  std::string name = config["setting"].get<std::string>(), definition;
+  if (config.contains("setting_definition") && config["setting_definition"].is_string())
+    definition = config["setting_definition"].get<std::string>();
+  if (definition.empty() && !RenamedPreset(name).empty()) name = RenamedPreset(name);
+  PACKTREE_ASSIGN_OR_RETURN(Setting setting, ResolveSetting(name, overrides));
+  if (!definition.empty() && definition != setting.Definition())
+    return FailedPrecondition("config JSON: written on '" + definition + "', " + name +
+                              " now resolves to '" + setting.Definition() +
                               "' (the preset changed meaning)");
   return setting;
 }
