@@ -11,6 +11,7 @@ namespace packtree {
 CandidateSet::CandidateSet(int32_t cap) : capacity(cap) {
   for (auto* v : {&x, &y, &z, &l, &w, &h, &order}) v->resize(cap);
   orientation.resize(cap);
+  source.resize(cap);
   support.resize(cap);
   gap.resize(cap);
 }
@@ -109,6 +110,30 @@ class CandidateSink {
   Rng& rng_;
   CandidateSet* out_;
 };
+
+// The fit descriptors (support fraction, gap under the footprint) of candidate i of `out`.
+inline void FitDescriptors(const PackingState& s, int32_t i, CandidateSet* out) {
+  const float inv_h = 1.0f / static_cast<float>(s.setting().bin.h);
+  const int32_t n = s.num_boxes();
+  const int32_t *bx = s.box_x(), *by = s.box_y(), *bz = s.box_z();
+  const int32_t *bl = s.box_l(), *bw = s.box_w(), *bh = s.box_h();
+  const Box3 b = out->placement(i);
+  const int64_t area = int64_t{b.l} * b.w;
+  out->support[i] = b.z == 0 ? 1.0f
+                             : static_cast<float>(ComputeSupport(s, b).supported_area) /
+                                   static_cast<float>(area);
+  // Empty volume of the prism under the footprint: l * w * z minus the boxes inside it (boxes
+  // do not overlap, so the sum is exact).
+  int64_t filled = 0;
+  for (int32_t j = 0; j < n; ++j) {
+    const int32_t top = std::min(bz[j] + bh[j], b.z);
+    if (top <= bz[j]) continue;
+    const int64_t a =
+        int64_t{OverlapLength(b.x, b.l, bx[j], bl[j])} * OverlapLength(b.y, b.w, by[j], bw[j]);
+    filled += a * (top - bz[j]);
+  }
+  out->gap[i] = static_cast<float>(area * b.z - filled) / static_cast<float>(area) * inv_h;
+}
 
 // Sorted distinct values of v[0..n).
 int32_t SortUnique(int32_t* v, int32_t n) {
@@ -249,27 +274,65 @@ Status GenerateCandidates(const PackingState& s, const Item& item, Workspace& ws
                             std::to_string(st.capacity.max_anchors) +
                             " candidate anchors in one step; raise capacity.max_anchors");
   sink.Finish();
+  std::fill(out->source.begin(), out->source.begin() + out->n,
+            static_cast<uint8_t>(CandidateSource::kScheme));
   // Fit descriptors of the kept candidates only (after interception).
-  const float inv_h = 1.0f / static_cast<float>(bin.h);
-  for (int32_t i = 0; i < out->n; ++i) {
-    const Box3 b = out->placement(i);
-    const int64_t area = int64_t{b.l} * b.w;
-    out->support[i] = b.z == 0 ? 1.0f
-                               : static_cast<float>(ComputeSupport(s, b).supported_area) /
-                                     static_cast<float>(area);
-    // Empty volume of the prism under the footprint: l * w * z minus the boxes inside it (boxes
-    // do not overlap, so the sum is exact).
-    int64_t filled = 0;
-    for (int32_t j = 0; j < n; ++j) {
-      const int32_t top = std::min(bz[j] + bh[j], b.z);
-      if (top <= bz[j]) continue;
-      const int64_t a =
-          int64_t{OverlapLength(b.x, b.l, bx[j], bl[j])} * OverlapLength(b.y, b.w, by[j], bw[j]);
-      filled += a * (top - bz[j]);
-    }
-    out->gap[i] = static_cast<float>(area * b.z - filled) / static_cast<float>(area) * inv_h;
-  }
+  for (int32_t i = 0; i < out->n; ++i) FitDescriptors(s, i, out);
   return Status::Ok();
+}
+
+const char* ToString(AdmitResult r) {
+  switch (r) {
+    case AdmitResult::kAdmitted:
+      return "admitted";
+    case AdmitResult::kBadOrientation:
+      return "not the item in an allowed orientation";
+    case AdmitResult::kOutsideBin:
+      return "footprint outside the bin";
+    case AdmitResult::kNotLanded:
+      return "not at the landing height";
+    case AdmitResult::kTooHigh:
+      return "above the bin";
+    case AdmitResult::kUnstable:
+      return "unstable";
+    case AdmitResult::kDuplicate:
+      return "already a candidate";
+    case AdmitResult::kFull:
+      return "candidate set full";
+  }
+  return "?";
+}
+
+AdmitResult AdmitPlacement(const PackingState& s, const Item& item, const Box3& p, Workspace& ws,
+                           CandidateSource source, CandidateSet* out) {
+  const Setting& st = s.setting();
+  const Size3 placed = p.size();
+  int8_t orientation = -1;
+  for (int k = 0; k < st.orientation_count && orientation < 0; ++k)
+    if (Orient(item.size, k) == placed) orientation = static_cast<int8_t>(k);
+  if (orientation < 0) return AdmitResult::kBadOrientation;
+  if (p.x < 0 || p.y < 0 || p.x + p.l > st.bin.l || p.y + p.w > st.bin.w)
+    return AdmitResult::kOutsideBin;
+  if (p.z != s.LandingHeight(p.x, p.y, p.l, p.w)) return AdmitResult::kNotLanded;
+  if (p.z + p.h > st.bin.h) return AdmitResult::kTooHigh;
+  for (int32_t i = 0; i < out->n; ++i)
+    if (out->x[i] == p.x && out->y[i] == p.y && out->l[i] == p.l && out->w[i] == p.w &&
+        out->h[i] == p.h)
+      return AdmitResult::kDuplicate;
+  if (out->n >= out->capacity) return AdmitResult::kFull;
+  if (!IsStable(s, p, item.density, ws)) return AdmitResult::kUnstable;
+  const int32_t i = out->n++;
+  out->x[i] = p.x;
+  out->y[i] = p.y;
+  out->z[i] = p.z;
+  out->l[i] = p.l;
+  out->w[i] = p.w;
+  out->h[i] = p.h;
+  out->orientation[i] = orientation;
+  out->source[i] = static_cast<uint8_t>(source);
+  out->order[i] = out->feasible_total++;
+  FitDescriptors(s, i, out);
+  return AdmitResult::kAdmitted;
 }
 
 std::vector<Box3> AllFeasiblePlacements(const PackingState& s, const Item& item, Workspace& ws) {
