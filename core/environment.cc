@@ -17,42 +17,157 @@ Environment::Environment(const Setting& setting, Workspace* workspace)
 int64_t Environment::MemoryBytes() const {
   int64_t bytes = sizeof(*this) - sizeof(state_) + state_.MemoryBytes();
   const CandidateSet& c = candidates_;
-  bytes += c.capacity * (7 * sizeof(int32_t) + sizeof(int8_t));
+  bytes += c.capacity * (7 * sizeof(int32_t) + sizeof(int8_t) + sizeof(uint8_t));
   bytes += static_cast<int64_t>(items_.capacity() * sizeof(Item));
   return bytes;
 }
 
-Status Environment::Reset(const ItemSequence& items, uint64_t seed) {
-  PACKTREE_RETURN_IF_ERROR(ValidateSequenceForSetting(setting(), items, -1));
-  items_ = items;
+namespace {
+
+std::string ItemString(int32_t index, const Item& it) {
+  return "item " + std::to_string(index) + " (" + std::to_string(it.size.l) + "x" +
+         std::to_string(it.size.w) + "x" + std::to_string(it.size.h) + ")";
+}
+
+// The per-item rule of ValidateSequenceForSetting, without building a sequence.
+Status ValidateItem(const Setting& s, int32_t index, const Item& it) {
+  if (it.size.l <= 0 || it.size.w <= 0 || it.size.h <= 0)
+    return InvalidArgument(ItemString(index, it) + " has a non-positive side");
+  if (!(it.density > 0.0f))
+    return InvalidArgument(ItemString(index, it) + " has a non-positive density");
+  for (int o = 0; o < s.orientation_count; ++o) {
+    const Size3 d = Orient(it.size, o);
+    if (d.l <= s.bin.l && d.w <= s.bin.w && d.h <= s.bin.h) return Status::Ok();
+  }
+  return InvalidArgument(ItemString(index, it) + " is larger than the bin " +
+                         std::to_string(s.bin.l) + "x" + std::to_string(s.bin.w) + "x" +
+                         std::to_string(s.bin.h) + " in every allowed orientation");
+}
+
+}  // namespace
+
+void Environment::ResetOnline(uint64_t seed) {
+  items_.clear();
+  online_ = true;
   rng_.Seed(seed);
   state_.Reset();
-  index_ = 0;
+  index_ = -1;
+  current_ = Item{};
   return_ = 0.0;
-  done_ = items_.empty();
   candidates_.Clear();
-  if (!done_) {
-    Status st = GenerateCandidates(state_, items_[0], *workspace_, rng_, &candidates_);
-    if (!st.ok()) {
-      done_ = true;
-      return st;
-    }
-    done_ = candidates_.n == 0;
+  phase_ = EnvPhase::kAwaitingItem;
+}
+
+Status Environment::Reset(const ItemSequence& items, uint64_t seed) {
+  PACKTREE_RETURN_IF_ERROR(ValidateSequenceForSetting(setting(), items, -1));
+  ResetOnline(seed);
+  items_ = items;
+  online_ = false;
+  if (items_.empty()) {
+    index_ = 0;
+    phase_ = EnvPhase::kDone;
+    return Status::Ok();
   }
+  PACKTREE_RETURN_IF_ERROR(SetNextItemFromSequence());
+  return GenerateSchemeCandidates();
+}
+
+Status Environment::SetNextItem(const Item& item) {
+  if (!online_)
+    return FailedPrecondition(
+        "SetNextItem on a sequence episode (Reset with items feeds itself; use ResetOnline for "
+        "an online episode)");
+  if (phase_ == EnvPhase::kDone)
+    return FailedPrecondition("SetNextItem on a finished episode (ResetOnline starts a new one)");
+  if (phase_ != EnvPhase::kAwaitingItem)
+    return FailedPrecondition("SetNextItem: " + ItemString(index_, current_) +
+                              " was given and is not placed yet (step before the next item)");
+  PACKTREE_RETURN_IF_ERROR(ValidateItem(setting(), index_ + 1, item));
+  ++index_;
+  current_ = item;
+  phase_ = EnvPhase::kItemArrived;
   return Status::Ok();
 }
 
-StatusOr<StepResult> Environment::Step(int32_t candidate) {
-  if (done_) return OutOfRange("Step on a finished episode");
+Status Environment::SetNextItemFromSequence() {
+  if (online_)
+    return FailedPrecondition("SetNextItemFromSequence on an online episode (use SetNextItem)");
+  if (phase_ != EnvPhase::kAwaitingItem)
+    return FailedPrecondition(phase_ == EnvPhase::kDone
+                                  ? "SetNextItemFromSequence on a finished episode"
+                                  : "SetNextItemFromSequence: the current item is not placed yet");
+  const int32_t next = index_ + 1;
+  if (next >= static_cast<int32_t>(items_.size())) {
+    phase_ = EnvPhase::kDone;  // exhausted; index_ keeps the last item valid
+    return Status::Ok();
+  }
+  index_ = next;
+  current_ = items_[next];
+  phase_ = EnvPhase::kItemArrived;
+  return Status::Ok();
+}
+
+Status Environment::GenerateSchemeCandidates() {
+  if (phase_ != EnvPhase::kItemArrived)
+    return FailedPrecondition(phase_ == EnvPhase::kDone
+                                  ? "GenerateSchemeCandidates on a finished episode"
+                                  : "GenerateSchemeCandidates: no item has arrived since the last "
+                                    "decision, or its candidates are already generated");
+  Status st = GenerateCandidates(state_, current_, *workspace_, rng_, &candidates_);
+  if (!st.ok()) {
+    phase_ = EnvPhase::kDone;
+    return st;
+  }
+  phase_ = candidates_.n == 0 ? EnvPhase::kDone : EnvPhase::kShowing;
+  return Status::Ok();
+}
+
+Status Environment::Arrive(const Item& item) {
+  PACKTREE_RETURN_IF_ERROR(SetNextItem(item));
+  return GenerateSchemeCandidates();
+}
+
+StatusOr<int32_t> Environment::AdmitCandidates(const Box3* placements, int32_t count,
+                                               CandidateSource source, AdmitResult* results) {
+  if (phase_ != EnvPhase::kShowing)
+    return FailedPrecondition(
+        "AdmitCandidates: no item is shown with its scheme candidates (admit after "
+        "GenerateSchemeCandidates / Arrive and before the decision)");
+  int32_t admitted = 0;
+  for (int32_t k = 0; k < count; ++k) {
+    const AdmitResult r =
+        AdmitPlacement(state_, current_, placements[k], *workspace_, source, &candidates_);
+    admitted += r == AdmitResult::kAdmitted;
+    if (results) results[k] = r;
+  }
+  return admitted;
+}
+
+void Environment::EndEpisode() {
+  candidates_.Clear();
+  phase_ = EnvPhase::kDone;
+}
+
+Status Environment::CheckShowing(const char* what) const {
+  if (phase_ == EnvPhase::kShowing) return Status::Ok();
+  if (phase_ == EnvPhase::kDone) return OutOfRange(std::string(what) + " on a finished episode");
+  return FailedPrecondition(std::string(what) +
+                            (phase_ == EnvPhase::kAwaitingItem
+                                 ? ": no item is shown (give the next item first)"
+                                 : ": the item's candidates are not generated yet"));
+}
+
+StatusOr<StepResult> Environment::ApplyDecision(int32_t candidate) {
+  PACKTREE_RETURN_IF_ERROR(CheckShowing("Step"));
   if (candidate < 0 || candidate >= candidates_.n)
     return OutOfRange("candidate " + std::to_string(candidate) + " out of range [0, " +
                       std::to_string(candidates_.n) + ")");
-  return StepPlacement(candidates_.placement(candidate), /*require_stable=*/false);
+  return ApplyPlacement(candidates_.placement(candidate), /*require_stable=*/false);
 }
 
-StatusOr<StepResult> Environment::StepPlacement(const Box3& p, bool require_stable) {
-  if (done_) return OutOfRange("StepPlacement on a finished episode");
-  const Item& item = items_[index_];
+StatusOr<StepResult> Environment::ApplyPlacement(const Box3& p, bool require_stable) {
+  PACKTREE_RETURN_IF_ERROR(CheckShowing("StepPlacement"));
+  const Item& item = current_;
   const Setting& st = setting();
   auto where = [&] {
     return "item " + std::to_string(index_) + " placement (" + std::to_string(p.x) + "," +
@@ -71,7 +186,7 @@ StatusOr<StepResult> Environment::StepPlacement(const Box3& p, bool require_stab
       st.reward.beta != 0.0 && InsideBin(p, st.bin) ? state_.WastedVolumeBelow(p) : 0;
   Status placed = state_.Place(p, item.density, *workspace_);
   if (!placed.ok()) {
-    if (placed.code() == StatusCode::kCapacityExceeded) done_ = true;
+    if (placed.code() == StatusCode::kCapacityExceeded) phase_ = EnvPhase::kDone;
     return Status(placed.code(), where() + ": " + placed.message());
   }
   const double bin_volume = static_cast<double>(st.BinVolume());
@@ -80,26 +195,31 @@ StatusOr<StepResult> Environment::StepPlacement(const Box3& p, bool require_stab
   r.reward = st.reward.alpha * static_cast<double>(p.Volume()) / bin_volume -
              st.reward.beta * static_cast<double>(waste) / bin_volume;
   return_ += r.reward;
-  PACKTREE_RETURN_IF_ERROR(Advance());
-  r.done = done_;
+  candidates_.Clear();
+  phase_ = EnvPhase::kAwaitingItem;
+  if (!online_ && index_ + 1 >= static_cast<int32_t>(items_.size())) phase_ = EnvPhase::kDone;
+  r.done = done();
   return r;
 }
 
-Status Environment::Advance() {
-  ++index_;
-  candidates_.Clear();
-  if (index_ >= static_cast<int32_t>(items_.size())) {
-    index_ = static_cast<int32_t>(items_.size()) - 1;  // keep current_item() valid
-    done_ = true;
-    return Status::Ok();
-  }
-  Status st = GenerateCandidates(state_, items_[index_], *workspace_, rng_, &candidates_);
-  if (!st.ok()) {
-    done_ = true;
-    return st;
-  }
-  done_ = candidates_.n == 0;
+Status Environment::FeedFromSequence(StatusOr<StepResult>& r) {
+  if (!r.ok() || online_ || done()) return Status::Ok();
+  PACKTREE_RETURN_IF_ERROR(SetNextItemFromSequence());
+  PACKTREE_RETURN_IF_ERROR(GenerateSchemeCandidates());
+  r->done = done();
   return Status::Ok();
+}
+
+StatusOr<StepResult> Environment::Step(int32_t candidate) {
+  StatusOr<StepResult> r = ApplyDecision(candidate);
+  PACKTREE_RETURN_IF_ERROR(FeedFromSequence(r));
+  return r;
+}
+
+StatusOr<StepResult> Environment::StepPlacement(const Box3& p, bool require_stable) {
+  StatusOr<StepResult> r = ApplyPlacement(p, require_stable);
+  PACKTREE_RETURN_IF_ERROR(FeedFromSequence(r));
+  return r;
 }
 
 }  // namespace packtree

@@ -4,21 +4,32 @@
 
 namespace packtree {
 
+StatusOr<StepResult> ApplyPolicyDecision(Environment& env, Policy& policy, Rng& rng,
+                                         Decision* decision) {
+  const Decision d = policy.Decide(env, rng);
+  if (decision) *decision = d;
+  return d.candidate >= 0 ? env.ApplyDecision(d.candidate) : env.ApplyPlacement(d.placement, true);
+}
+
 StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemSequence& items,
                                    uint64_t seed, bool record, bool end_on_fallback) {
   using Clock = std::chrono::steady_clock;
   EpisodeResult r;
   auto t0 = Clock::now();
-  PACKTREE_RETURN_IF_ERROR(env.Reset(items, seed));
+  PACKTREE_RETURN_IF_ERROR(ValidateSequenceForSetting(env.setting(), items, -1));
+  env.ResetOnline(seed);
   Rng rng(seed, 1);
-  while (!env.done()) {
+  for (const Item& item : items) {
+    PACKTREE_RETURN_IF_ERROR(env.Arrive(item));
+    if (env.done()) break;  // no candidate for this item: the episode end
     const Decision d = policy.Decide(env, rng);
     if (end_on_fallback && d.fallback) break;
     StatusOr<StepResult> step =
-        d.candidate >= 0 ? env.Step(d.candidate) : env.StepPlacement(d.placement, true);
+        d.candidate >= 0 ? env.ApplyDecision(d.candidate) : env.ApplyPlacement(d.placement, true);
     if (!step.ok()) return step.status();
     if (record) r.placements.push_back(step->placement);
   }
+  if (!env.done()) env.EndEpisode();  // the sequence is exhausted (or the fallback ended it)
   r.decision_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   r.utilization = env.utilization();
   r.num_packed = env.num_packed();

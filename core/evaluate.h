@@ -18,7 +18,15 @@ struct EpisodeResult {
   std::vector<Box3> placements;   // (num_packed) when recorded
 };
 
-// Plays one episode of `items` with `policy`. The environment's interception stream is seeded
+// Applies `policy`'s decision for the item env shows (a candidate index or an explicit placement,
+// validated with the stability rule) without feeding a next item: one online decision.
+// decision (optional) receives the Decision.
+StatusOr<StepResult> ApplyPolicyDecision(Environment& env, Policy& policy, Rng& rng,
+                                         Decision* decision = nullptr);
+
+// Plays one episode of `items` with `policy`: an online episode (ResetOnline) fed one item at a
+// time (Arrive, decide, ApplyPolicyDecision), so it runs exactly the path a caller that sees one
+// item at a time runs, with the results of Environment::Reset(items) + Step. The environment's interception stream is seeded
 // with `seed`, the policy's with Rng(seed, 1). With `end_on_fallback` the episode also ends,
 // before placing, at the first decision flagged `Decision::fallback` (the episode end of the
 // PCT repository's heuristic code, a diagnostic for comparing with its figures); otherwise the
