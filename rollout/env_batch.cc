@@ -4,6 +4,7 @@
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include <algorithm>
 #include <string>
 
 #include "core/item_source.h"
@@ -36,6 +37,7 @@ EnvBatch::EnvBatch(const Setting& setting, const EnvBatchOptions& options)
   finished_.reserve(n);
   count_boxes_.assign(n, 0);
   count_cands_.assign(n, 0);
+  arrived_done_.assign(n, 0);
   AllocateObservation(n, setting_.capacity.max_items, setting_.capacity.max_candidates, &obs_);
 }
 
@@ -50,28 +52,62 @@ Status EnvBatch::ResetSlot(int32_t b, int64_t id, Workspace& ws) {
   episode_id_[b] = id;
   Environment& env = *envs_[b];
   env.BindWorkspace(&ws);
+  if (options_.online) {
+    env.ResetOnline(EpisodeSeed(options_.seed, id));
+    return Status::Ok();
+  }
   PACKTREE_RETURN_IF_ERROR(
       GenerateSequenceInto(setting_, options_.seed, static_cast<uint64_t>(id), &sequences_[b]));
   return env.Reset(sequences_[b], EpisodeSeed(options_.seed, id));
 }
 
-void EnvBatch::StepSlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step) {
+void EnvBatch::ApplySlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step) {
   Environment& env = *envs_[b];
   if (before_step) before_step->BeforeStep(env, b);
   env.BindWorkspace(&ws);
   dones_[b] = 0;
   rewards_[b] = 0.0f;
-  StatusOr<StepResult> r = env.Step(action);
+  StatusOr<StepResult> r = env.ApplyDecision(action);
   if (!r.ok()) {
     status_[b] = r.status();
     return;
   }
   rewards_[b] = static_cast<float>(r->reward);
-  if (!r->done) return;
+}
+
+void EnvBatch::FinishSlot(int32_t b, Workspace& ws) {
+  const Environment& env = *envs_[b];
   dones_[b] = 1;
   finished_slot_[b] = {episode_id_[b], env.utilization(), env.num_packed(), env.episode_return()};
   const int64_t k = ++episodes_started_[b];
   status_[b] = ResetSlot(b, b + k * options_.batch_size, ws);
+}
+
+void EnvBatch::GenerateSlot(int32_t b, Workspace& ws) {
+  if (!status_[b].ok()) return;
+  Environment& env = *envs_[b];
+  env.BindWorkspace(&ws);
+  if (!env.done()) {
+    Status st = env.SetNextItemFromSequence();
+    if (st.ok() && !env.done()) st = env.GenerateSchemeCandidates();
+    if (!st.ok()) {
+      status_[b] = st;
+      return;
+    }
+  }
+  if (env.done()) FinishSlot(b, ws);
+}
+
+void EnvBatch::ArriveSlot(int32_t b, const Item& item, Workspace& ws) {
+  Environment& env = *envs_[b];
+  if (!status_[b].ok() || !env.awaiting_item()) return;
+  env.BindWorkspace(&ws);
+  Status st = env.Arrive(item);
+  if (!st.ok()) {
+    status_[b] = st;
+    return;
+  }
+  if (env.done()) FinishSlot(b, ws);
 }
 
 Status EnvBatch::CollectStatus() {
@@ -83,46 +119,57 @@ Status EnvBatch::CollectStatus() {
   return Status::Ok();
 }
 
-Status EnvBatch::Reset() {
+void EnvBatch::GrowWorkspaces() {
+  // Growing the workspaces is the only allocation, and only when the thread limit rises.
   while (static_cast<int>(workspaces_.size()) < tbb::this_task_arena::max_concurrency())
     workspaces_.push_back(std::make_unique<Workspace>(setting_));
+}
+
+template <typename F>
+void EnvBatch::ForEachSlot(F&& f, bool affinity) {
+  if (!options_.parallel) {
+    Workspace& ws = *workspaces_[0];
+    for (int32_t b = 0; b < size(); ++b) f(b, ws);
+    return;
+  }
+  auto body = [&](const tbb::blocked_range<int32_t>& r) {
+    Workspace& ws = ThreadWorkspace();
+    for (int32_t b = r.begin(); b < r.end(); ++b) f(b, ws);
+  };
+  const tbb::blocked_range<int32_t> range(0, size(), options_.grain);
+  if (affinity)
+    tbb::parallel_for(range, body, partitioner_);
+  else
+    tbb::parallel_for(range, body);
+}
+
+Status EnvBatch::Reset() {
+  GrowWorkspaces();
   finished_.clear();
   total_steps_ = 0;
-  auto body = [&](int32_t b) {
-    episodes_started_[b] = 0;
-    dones_[b] = 0;
-    rewards_[b] = 0.0f;
-    status_[b] = ResetSlot(b, b, ThreadWorkspace());
-  };
-  if (options_.parallel) {
-    tbb::parallel_for(tbb::blocked_range<int32_t>(0, size(), options_.grain),
-                      [&](const tbb::blocked_range<int32_t>& r) {
-                        for (int32_t b = r.begin(); b < r.end(); ++b) body(b);
-                      });
-  } else {
-    for (int32_t b = 0; b < size(); ++b) body(b);
-  }
+  ForEachSlot(
+      [&](int32_t b, Workspace& ws) {
+        episodes_started_[b] = 0;
+        dones_[b] = 0;
+        rewards_[b] = 0.0f;
+        status_[b] = ResetSlot(b, b, ws);
+      },
+      /*affinity=*/false);
   PACKTREE_RETURN_IF_ERROR(CollectStatus());
-  if (options_.write_observations) WriteObservations();
+  if (options_.write_observations && !options_.online) WriteObservations();
   return Status::Ok();
 }
 
 Status EnvBatch::Step(const int32_t* actions, SlotVisitor* before_step) {
-  // Growing the workspaces is the only allocation, and only when the thread limit rises.
-  while (static_cast<int>(workspaces_.size()) < tbb::this_task_arena::max_concurrency())
-    workspaces_.push_back(std::make_unique<Workspace>(setting_));
-  if (options_.parallel) {
-    tbb::parallel_for(
-        tbb::blocked_range<int32_t>(0, size(), options_.grain),
-        [&](const tbb::blocked_range<int32_t>& r) {
-          Workspace& ws = ThreadWorkspace();
-          for (int32_t b = r.begin(); b < r.end(); ++b) StepSlot(b, actions[b], ws, before_step);
-        },
-        partitioner_);
-  } else {
-    Workspace& ws = *workspaces_[0];
-    for (int32_t b = 0; b < size(); ++b) StepSlot(b, actions[b], ws, before_step);
-  }
+  if (options_.online) return ApplyActions(actions, before_step);
+  GrowWorkspaces();
+  // The fused fast path: both per-slot phases while the slot is in the stepping thread's cache.
+  ForEachSlot(
+      [&](int32_t b, Workspace& ws) {
+        ApplySlot(b, actions[b], ws, before_step);
+        GenerateSlot(b, ws);
+      },
+      /*affinity=*/true);
   total_steps_ += size();
   PACKTREE_RETURN_IF_ERROR(CollectStatus());
   for (int32_t b = 0; b < size(); ++b)
@@ -131,8 +178,77 @@ Status EnvBatch::Step(const int32_t* actions, SlotVisitor* before_step) {
   return Status::Ok();
 }
 
+Status EnvBatch::ApplyActions(const int32_t* actions, SlotVisitor* before_step) {
+  GrowWorkspaces();
+  ForEachSlot([&](int32_t b, Workspace& ws) { ApplySlot(b, actions[b], ws, before_step); },
+              /*affinity=*/true);
+  total_steps_ += size();
+  return CollectStatus();
+}
+
+Status EnvBatch::GenerateCandidates() {
+  if (options_.online)
+    return FailedPrecondition("EnvBatch::GenerateCandidates on an online batch (use Arrive)");
+  GrowWorkspaces();
+  ForEachSlot([&](int32_t b, Workspace& ws) { GenerateSlot(b, ws); }, /*affinity=*/true);
+  PACKTREE_RETURN_IF_ERROR(CollectStatus());
+  for (int32_t b = 0; b < size(); ++b)
+    if (dones_[b]) finished_.push_back(finished_slot_[b]);
+  return Status::Ok();
+}
+
+Status EnvBatch::Arrive(const Item* items) {
+  if (!options_.online)
+    return FailedPrecondition(
+        "EnvBatch::Arrive on a generated batch (its slots feed their own sequences; set "
+        "EnvBatchOptions::online)");
+  GrowWorkspaces();
+  // A slot that ends here was not recorded by an earlier Arrive of this decision (it awaited).
+  std::fill(arrived_done_.begin(), arrived_done_.end(), 0);
+  ForEachSlot(
+      [&](int32_t b, Workspace& ws) {
+        const bool awaiting = envs_[b]->awaiting_item() && status_[b].ok();
+        ArriveSlot(b, items[b], ws);
+        arrived_done_[b] = awaiting && dones_[b] && envs_[b]->awaiting_item();
+      },
+      /*affinity=*/true);
+  PACKTREE_RETURN_IF_ERROR(CollectStatus());
+  for (int32_t b = 0; b < size(); ++b)
+    if (arrived_done_[b]) finished_.push_back(finished_slot_[b]);
+  if (options_.write_observations && num_awaiting() == 0) WriteObservations();
+  return Status::Ok();
+}
+
+Status EnvBatch::AdmitCandidates(const Box3* placements, const int32_t* offsets,
+                                 CandidateSource source, AdmitResult* results) {
+  GrowWorkspaces();
+  ForEachSlot(
+      [&](int32_t b, Workspace& ws) {
+        if (!status_[b].ok()) return;
+        const int32_t begin = offsets[b], count = offsets[b + 1] - offsets[b];
+        if (count == 0) return;
+        Environment& env = *envs_[b];
+        env.BindWorkspace(&ws);
+        StatusOr<int32_t> n = env.AdmitCandidates(placements + begin, count, source,
+                                                  results ? results + begin : nullptr);
+        if (!n.ok()) status_[b] = n.status();
+      },
+      /*affinity=*/true);
+  return CollectStatus();
+}
+
+void EnvBatch::Observe() { WriteObservations(); }
+
+int32_t EnvBatch::num_awaiting() const {
+  int32_t n = 0;
+  for (const auto& e : envs_) n += e->awaiting_item();
+  return n;
+}
+
 Status EnvBatch::Restore(const std::vector<int64_t>& episode_count,
                          const std::vector<std::vector<int32_t>>& actions) {
+  if (options_.online)
+    return FailedPrecondition("EnvBatch::Restore on an online batch (its items come from outside)");
   if (static_cast<int32_t>(episode_count.size()) != size() ||
       static_cast<int32_t>(actions.size()) != size())
     return InvalidArgument("EnvBatch::Restore: expected " + std::to_string(size()) + " slots");
@@ -203,6 +319,7 @@ StateView View(const Environment& env) {
   v.cand_w = c.w.data();
   v.cand_h = c.h.data();
   v.cand_orientation = c.orientation.data();
+  v.cand_source = c.source.data();
   v.cand_support = c.support.data();
   v.cand_gap = c.gap.data();
   v.item = env.current_item();
@@ -222,6 +339,7 @@ int64_t EnvBatch::MemoryBytesPerEpisode() const {
                                  obs_.item_node.size() + 3 * (n + 1)) *
                                 sizeof(int32_t)) /
            n;
+  bytes += static_cast<int64_t>(obs_.cand_source.size()) / n;
   return bytes;
 }
 

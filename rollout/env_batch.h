@@ -7,6 +7,19 @@
 // e) with the interception seed EpisodeSeed(seed, e), so ReplayEpisode can replay any episode
 // alone with the core Environment and get the same placements (tested).
 //
+// Online slots (options.online): the caller gives each slot's items (Arrive), as a robot cell or a
+// Python user would; episode b + k * B is seeded EpisodeSeed(seed, id) as above.
+//
+// Phases (docs/architecture.md), each a parallel loop over the slots, callable separately:
+//   ApplyActions        place every slot's chosen candidate (rewards)
+//   GenerateCandidates  next item of each slot's sequence + the scheme's candidates; finished
+//                       episodes are recorded and their slots reset (dones)   [generated slots]
+//   Arrive(items)       the same with the caller's items                      [online slots]
+//   AdmitCandidates     extra explicit candidates per slot (e.g. a proposer's), optional
+//   Observe             the batch observation
+// Step is the fused fast path: ApplyActions + GenerateCandidates + Observe in one loop (online:
+// ApplyActions only; the next items come with Arrive).
+//
 // Work inside the parallel loop never throws: each slot records a Status, and Step returns the
 // first failing slot's status (with its slot and episode id) after the loop. Scratch memory is one
 // Workspace per thread. Results do not depend on the number of threads.
@@ -41,6 +54,7 @@ struct EnvBatchOptions {
   bool parallel = true;            // false: the serial path (same per-episode kernel)
   bool write_observations = true;  // false: skip the observation tensors (pure env benchmarks)
   int32_t grain = 16;              // episodes per TBB task
+  bool online = false;             // true: the caller gives every slot's items (Arrive)
 };
 
 // Work done on each slot inside Step's parallel loop, just before the slot steps (it sees the
@@ -62,14 +76,42 @@ class EnvBatch {
   EnvBatch(const EnvBatch&) = delete;
   EnvBatch& operator=(const EnvBatch&) = delete;
 
-  // Starts episodes 0 .. B-1 in the slots.
+  // Starts episodes 0 .. B-1 in the slots (online: every slot awaits its first item).
   Status Reset();
   // actions: (B) a candidate index per slot, 0 <= actions[b] < env(b).candidates().n.
   // before_step (optional): called for every slot just before it steps (SlotVisitor).
+  // The fused fast path: ApplyActions + GenerateCandidates + Observe (online: ApplyActions).
   Status Step(const int32_t* actions, SlotVisitor* before_step = nullptr);
+
+  // Phase 1: places every slot's chosen candidate; sets rewards() and clears dones().
+  Status ApplyActions(const int32_t* actions, SlotVisitor* before_step = nullptr);
+  // Phase 2 (generated slots): each slot's next item and its scheme candidates; a slot whose
+  // episode ended (sequence exhausted or no candidate) is recorded, reset, and shows the first
+  // item of its next episode (dones()[b] = 1). FailedPrecondition for an online batch.
+  Status GenerateCandidates();
+  // Phase 2 (online slots): items (B): every slot awaiting an item (awaiting_item(b)) receives
+  // items[b] and its scheme candidates (the other entries are ignored). A slot whose item has no
+  // candidate ends its episode: recorded, reset online (dones()[b] = 1) and awaiting an item
+  // again, so call Arrive until num_awaiting() == 0 before the next decision. Writes the
+  // observation when no slot awaits (and options.write_observations). FailedPrecondition for a
+  // generated batch.
+  Status Arrive(const Item* items);
+  // Phase 3 (optional): explicit placements per slot, ragged: slot b offers
+  // placements[offsets[b] .. offsets[b+1]) for its shown item; each is admitted as a candidate
+  // with `source` when feasible, stable, new and below the cap (Environment::AdmitCandidates).
+  // results (optional, (offsets[B])) receives each outcome. Call Observe after.
+  Status AdmitCandidates(const Box3* placements, const int32_t* offsets,
+                         CandidateSource source = CandidateSource::kProposer,
+                         AdmitResult* results = nullptr);
+  // Phase 4: writes the batch observation of every slot (after Step it is already written).
+  void Observe();
+
+  bool awaiting_item(int32_t b) const { return envs_[b]->awaiting_item(); }
+  int32_t num_awaiting() const;
+
   // Rebuilds every slot exactly: slot b plays its episode_count[b]-th episode (id b + k * B)
   // with actions[b] already taken (a checkpoint of in-flight episodes). Finished-episode records
-  // are cleared.
+  // are cleared. Generated batches only.
   Status Restore(const std::vector<int64_t>& episode_count,
                  const std::vector<std::vector<int32_t>>& actions);
 
@@ -91,9 +133,15 @@ class EnvBatch {
 
  private:
   Status ResetSlot(int32_t b, int64_t episode_id, Workspace& ws);
-  void StepSlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step);
+  void ApplySlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step);
+  void GenerateSlot(int32_t b, Workspace& ws);
+  void ArriveSlot(int32_t b, const Item& item, Workspace& ws);
+  void FinishSlot(int32_t b, Workspace& ws);
   void WriteObservations();
   Workspace& ThreadWorkspace();
+  void GrowWorkspaces();
+  template <typename F>
+  void ForEachSlot(F&& f, bool affinity);
   Status CollectStatus();
 
   Setting setting_;
@@ -110,6 +158,7 @@ class EnvBatch {
   std::vector<std::unique_ptr<Workspace>> workspaces_;  // one per thread slot of the arena
   BatchObservation obs_;
   std::vector<int32_t> count_boxes_, count_cands_;  // (B) scratch of WriteObservations
+  std::vector<uint8_t> arrived_done_;               // (B) scratch of Arrive
   tbb::affinity_partitioner partitioner_;
   int64_t total_steps_ = 0;
 };

@@ -1,5 +1,7 @@
 #include "rollout/observation.h"
 
+#include <cstring>
+
 namespace packtree::rollout {
 
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
@@ -14,6 +16,7 @@ void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
   obs->box_node.resize(boxes);
   obs->cand_features.resize(cands * kCandFeatures);
   obs->cand_node.resize(cands);
+  obs->cand_source.resize(cands);
   obs->item_features.resize(int64_t{n} * kItemFeatures);
   obs->item_node.resize(n);
   obs->positions.resize((boxes + cands + n) * 3);
@@ -64,6 +67,13 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& v, BatchObserv
   }
   float* cf = obs->cand_features.data() + int64_t{obs->cand_offsets[b]} * kCandFeatures;
   int32_t* cn = obs->cand_node.data() + obs->cand_offsets[b];
+  if (!obs->cand_source.empty()) {  // an observation sized by AllocateObservation
+    uint8_t* cs = obs->cand_source.data() + obs->cand_offsets[b];
+    if (v.cand_source)
+      std::memcpy(cs, v.cand_source, static_cast<size_t>(v.num_candidates));
+    else
+      std::memset(cs, 0, static_cast<size_t>(v.num_candidates));
+  }
   for (int32_t i = 0; i < v.num_candidates; ++i, cf += kCandFeatures, pos += 3) {
     const int32_t x = v.cand_x[i], y = v.cand_y[i], z = v.cand_z[i];
     const int32_t l = v.cand_l[i], w = v.cand_w[i], h = v.cand_h[i];

@@ -27,6 +27,8 @@ struct BatchObservation {
   std::vector<int32_t> box_node;      // (max_boxes_total) node row of each box row
   std::vector<float> cand_features;   // (max_candidates_total x kCandFeatures)
   std::vector<int32_t> cand_node;     // (max_candidates_total) node row of each candidate
+  std::vector<uint8_t> cand_source;   // (max_candidates_total) CandidateSource of each candidate
+                                      // (core/candidates.h; not a network input feature)
   std::vector<float> item_features;   // (B x kItemFeatures)
   std::vector<int32_t> item_node;     // (B) node row of each state's incoming item
   std::vector<float> positions;       // (max_nodes_total x 3) node centres in bin units
@@ -42,6 +44,7 @@ struct StateView {
   const int32_t *cand_x = nullptr, *cand_y = nullptr, *cand_z = nullptr;  // (num_candidates)
   const int32_t *cand_l = nullptr, *cand_w = nullptr, *cand_h = nullptr;  // (num_candidates)
   const int8_t* cand_orientation = nullptr;                               // (num_candidates)
+  const uint8_t* cand_source = nullptr;  // (num_candidates) CandidateSource; nullptr: all scheme
   const float *cand_support = nullptr, *cand_gap = nullptr;               // (num_candidates)
   Item item;
 };
