@@ -13,3 +13,7 @@ packtree_add_test(train_trainer_test SOURCES trainer_test.cc DEPS packtree::trai
 # The encoder option (sw-gan / gat / reference): config, network layout, training, checkpoint.
 packtree_add_test(train_encoder_option_test SOURCES encoder_option_test.cc DEPS packtree::train
   LABELS train)
+
+# Every committed models/*.h5 loads and evaluates exactly as it did before the schema changed.
+packtree_add_test(train_model_migration_test SOURCES model_migration_test.cc DEPS packtree::train
+  LABELS train)
