@@ -10,4 +10,6 @@ packtree_add_library(train
   DEPS packtree::rollout packtree::kernels packtree::core TBB::tbb nlohmann_json::nlohmann_json
        opencv_core opencv_imgproc opencv_imgcodecs)
 target_include_directories(packtree_train PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(packtree_train PRIVATE ${HDF5_C_LIBRARIES})
+# zlib's crc32 for the checkpoint checksums (zlib is already linked through HDF5).
+find_package(ZLIB REQUIRED)
+target_link_libraries(packtree_train PRIVATE ${HDF5_C_LIBRARIES} ZLIB::ZLIB)

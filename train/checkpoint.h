@@ -38,7 +38,7 @@ struct Checkpoint {
 inline constexpr size_t kCheckpointTrailerBytes = 24;
 inline constexpr uint32_t kCheckpointTrailerVersion = 1;
 
-// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), the zlib / PNG checksum.
+// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), the zlib / PNG checksum: zlib's crc32.
 uint32_t Crc32(const void* data, size_t n);
 
 // Appends the trailer to an HDF5 file at `path` (replacing an existing one). SaveCheckpoint calls
