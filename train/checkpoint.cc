@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 
 namespace packtree::train {
 namespace {
@@ -208,6 +209,58 @@ std::string Shape(int32_t rows, int32_t cols) {
   return std::to_string(rows) + "x" + std::to_string(cols);
 }
 
+// Schema version 1 kept the trainer's state in one positional int64 list `counters`: num_envs n,
+// each slot's episode count k (n values), each slot's in-flight actions (its length, then the
+// actions), the wall time in milliseconds, and, in the second layout (written from commit 5758e0e
+// on), the rollout, update and validation parts and the second the split counts from. The slot
+// lists carry their own lengths, so the number of values after them tells the layouts apart:
+// 1 (the first) or 5 (the second). Empty counters (a checkpoint not written by packtree train)
+// mean no rollout state.
+Status ReadVersion1Counters(const std::string& where, const std::vector<int64_t>& v,
+                            Checkpoint* c) {
+  if (v.empty()) return Status::Ok();
+  const auto bad = [&](const std::string& what) {
+    return DataLoss(where + "counters (schema version 1) " + what);
+  };
+  const size_t size = v.size();
+  size_t pos = 1;
+  const int64_t n = v[0];
+  if (n < 0 || static_cast<uint64_t>(n) > size - pos)
+    return bad("start with num_envs " + std::to_string(n) + " but hold " + std::to_string(size) +
+               " values (truncated or not written by packtree train)");
+  c->slot_episodes.assign(v.begin() + pos, v.begin() + pos + n);
+  pos += n;
+  c->slot_actions.assign(n, {});
+  for (int64_t b = 0; b < n; ++b) {
+    if (pos >= size) return bad("end before slot " + std::to_string(b) + "'s actions (truncated)");
+    const int64_t len = v[pos++];
+    if (len < 0 || static_cast<uint64_t>(len) > size - pos)
+      return bad("end inside slot " + std::to_string(b) + "'s actions (truncated)");
+    for (int64_t i = 0; i < len; ++i) {
+      const int64_t a = v[pos++];
+      if (a < 0 || a > std::numeric_limits<int32_t>::max())
+        return bad("hold the action " + std::to_string(a) + " (corrupt file)");
+      c->slot_actions[b].push_back(static_cast<int32_t>(a));
+    }
+  }
+  const size_t rest = size - pos;
+  if (rest == 1) {  // the first layout: the wall time only; the split counts from the resume
+    c->wall_ms = c->split_since_ms = v[pos];
+    return Status::Ok();
+  }
+  if (rest == 5) {
+    c->wall_ms = v[pos];
+    c->rollout_ms = v[pos + 1];
+    c->update_ms = v[pos + 2];
+    c->validation_ms = v[pos + 3];
+    c->split_since_ms = v[pos + 4];
+    return Status::Ok();
+  }
+  return bad("hold " + std::to_string(rest) +
+             " values after the slots; the layouts packtree train wrote hold 1 (the wall time) or "
+             "5 (the wall time and its split)");
+}
+
 }  // namespace
 
 uint32_t Crc32(const void* data, size_t n) {
@@ -322,6 +375,14 @@ Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
   if ((!c.adam_m.empty() && c.adam_m.size() != c.params.size()) ||
       c.adam_v.size() != c.adam_m.size())
     return InvalidArgument(where + "optimizer moments must be empty or the size of params");
+  if (c.slot_actions.size() != c.slot_episodes.size())
+    return InvalidArgument(where + "slot_episodes and slot_actions differ in length");
+  std::vector<int64_t> action_counts;
+  std::vector<int32_t> actions;
+  for (const auto& a : c.slot_actions) {
+    action_counts.push_back(static_cast<int64_t>(a.size()));
+    actions.insert(actions.end(), a.begin(), a.end());
+  }
 
   const std::string temp = path + ".tmp." + std::to_string(::getpid());
   bool ok;
@@ -354,7 +415,16 @@ Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
     w.Dataset("adam_v", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, c.adam_v.data(), c.adam_v.size());
     w.Dataset("rng_state", H5T_STD_U64LE, H5T_NATIVE_UINT64, c.rng_state.data(),
               c.rng_state.size());
-    w.Dataset("counters", H5T_STD_I64LE, H5T_NATIVE_INT64, c.counters.data(), c.counters.size());
+    w.Attribute("wall_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.wall_ms);
+    w.Attribute("rollout_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.rollout_ms);
+    w.Attribute("update_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.update_ms);
+    w.Attribute("validation_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.validation_ms);
+    w.Attribute("split_since_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.split_since_ms);
+    w.Dataset("slot_episodes", H5T_STD_I64LE, H5T_NATIVE_INT64, c.slot_episodes.data(),
+              c.slot_episodes.size());
+    w.Dataset("slot_action_counts", H5T_STD_I64LE, H5T_NATIVE_INT64, action_counts.data(),
+              action_counts.size());
+    w.Dataset("slot_actions", H5T_STD_I32LE, H5T_NATIVE_INT32, actions.data(), actions.size());
     ok = w.ok && file.Close() >= 0;
   }
   if (ok) ok = SealCheckpointFile(temp).ok();
@@ -394,9 +464,10 @@ StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,
                            "'packtree-checkpoint')");
   int32_t schema = 0;
   if (!r.Attribute("schema_version", H5T_NATIVE_INT32, &schema)) return r.status;
-  if (schema != kCheckpointSchemaVersion)
+  if (schema < kCheckpointOldestSchemaVersion || schema > kCheckpointSchemaVersion)
     return FailedPrecondition(where + "schema version " + std::to_string(schema) +
-                              ", this build reads version " +
+                              ", this build reads versions " +
+                              std::to_string(kCheckpointOldestSchemaVersion) + " to " +
                               std::to_string(kCheckpointSchemaVersion));
   Checkpoint c;
   uint32_t stored_crc = 0;
@@ -448,8 +519,38 @@ StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,
   r.Dataset("adam_m", H5T_NATIVE_FLOAT, &c.adam_m);
   r.Dataset("adam_v", H5T_NATIVE_FLOAT, &c.adam_v);
   r.Dataset("rng_state", H5T_NATIVE_UINT64, &c.rng_state);
-  r.Dataset("counters", H5T_NATIVE_INT64, &c.counters);
-  if (!r.status.ok()) return r.status;
+  if (schema == 1) {
+    std::vector<int64_t> counters;
+    r.Dataset("counters", H5T_NATIVE_INT64, &counters);
+    if (!r.status.ok()) return r.status;
+    PACKTREE_RETURN_IF_ERROR(ReadVersion1Counters(where, counters, &c));
+  } else {
+    std::vector<int64_t> action_counts;
+    std::vector<int32_t> actions;
+    r.Attribute("wall_ms", H5T_NATIVE_INT64, &c.wall_ms);
+    r.Attribute("rollout_ms", H5T_NATIVE_INT64, &c.rollout_ms);
+    r.Attribute("update_ms", H5T_NATIVE_INT64, &c.update_ms);
+    r.Attribute("validation_ms", H5T_NATIVE_INT64, &c.validation_ms);
+    r.Attribute("split_since_ms", H5T_NATIVE_INT64, &c.split_since_ms);
+    r.Dataset("slot_episodes", H5T_NATIVE_INT64, &c.slot_episodes);
+    r.Dataset("slot_action_counts", H5T_NATIVE_INT64, &action_counts);
+    r.Dataset("slot_actions", H5T_NATIVE_INT32, &actions);
+    if (!r.status.ok()) return r.status;
+    if (action_counts.size() != c.slot_episodes.size())
+      return DataLoss(where + "slot_episodes holds " + std::to_string(c.slot_episodes.size()) +
+                      " slots, slot_action_counts " + std::to_string(action_counts.size()));
+    size_t pos = 0;
+    for (int64_t count : action_counts) {
+      if (count < 0 || static_cast<uint64_t>(count) > actions.size() - pos)
+        return DataLoss(where + "slot_action_counts add up to more than the " +
+                        std::to_string(actions.size()) + " slot_actions (corrupt file)");
+      c.slot_actions.emplace_back(actions.begin() + pos, actions.begin() + pos + count);
+      pos += count;
+    }
+    if (pos != actions.size())
+      return DataLoss(where + "slot_action_counts add up to " + std::to_string(pos) + ", not the " +
+                      std::to_string(actions.size()) + " slot_actions (corrupt file)");
+  }
   if (static_cast<int64_t>(c.params.size()) != total || num_params != total)
     return DataLoss(where + "parameter buffer holds " + std::to_string(c.params.size()) +
                     " values, the shapes say " + std::to_string(total) + " (truncated?)");

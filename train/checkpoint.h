@@ -11,7 +11,10 @@
 
 namespace packtree::train {
 
-inline constexpr int kCheckpointSchemaVersion = 1;
+// The schema this build writes, and the oldest it reads (docs/checkpoint_format.md: version 1
+// kept the trainer's state in one positional `counters` list, read by its two layouts).
+inline constexpr int kCheckpointSchemaVersion = 2;
+inline constexpr int kCheckpointOldestSchemaVersion = 1;
 
 struct Checkpoint {
   std::string config_json;               // the resolved TrainConfig and Setting, as JSON text
@@ -25,7 +28,16 @@ struct Checkpoint {
   int64_t episodes = 0;             // finished episodes so far
   double best_validation = 0.0;     // best greedy validation utilization so far
   std::vector<uint64_t> rng_state;  // generators' raw state words (trainer-defined order)
-  std::vector<int64_t> counters;    // further trainer-defined integers (e.g. slot episode ks)
+  // The rollout in flight (packtree train; both empty when there is none): for each of the
+  // num_envs slots, the count k of its current episode (episode id slot + k * num_envs) and the
+  // actions taken so far in that episode.
+  std::vector<int64_t> slot_episodes;
+  std::vector<std::vector<int32_t>> slot_actions;
+  // The run's wall time so far and its rollout, update and validation parts, which cover the
+  // wall time from the second split_since on (milliseconds). A version 1 checkpoint of the first
+  // counters layout records only the wall time: it loads with split_since_ms = wall_ms and the
+  // parts 0 (the split counts from the resume).
+  int64_t wall_ms = 0, rollout_ms = 0, update_ms = 0, validation_ms = 0, split_since_ms = 0;
 };
 
 // The file trailer (docs/checkpoint_format.md): the last kCheckpointTrailerBytes of every
@@ -48,8 +60,10 @@ Status SealCheckpointFile(const std::string& path);
 // Writes `path` atomically. The checksum (CRC-32 of the parameter bytes) is computed here.
 Status SaveCheckpoint(const std::string& path, const Checkpoint& checkpoint);
 
-// Reads and verifies `path`. One clear line on failure, naming the file: missing or truncated
-// file (trailer), file checksum mismatch, wrong schema version, parameter checksum mismatch. If
+// Reads and verifies `path` (schema versions kCheckpointOldestSchemaVersion ..
+// kCheckpointSchemaVersion; a version 1 file's positional counters are read into the named
+// fields). One clear line on failure, naming the file: missing or truncated file (trailer), file
+// checksum mismatch, unknown schema version, parameter checksum mismatch. If
 // expected_names is non-empty, also rejects a changed parameter layout (names or shapes differ),
 // naming the first differing tensor.
 StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,

@@ -377,20 +377,16 @@ Status Trainer::SaveTo(const std::string& path) {
   rng_.GetState(s);
   c.rng_state.assign(s, s + 4);
   // Slots: the episode count k of each and the actions of its current episode, so a resume
-  // rebuilds every in-flight episode exactly; then the wall time so far, its rollout, update and
-  // validation parts and the second they count from (milliseconds; checkpoints before 2026-12-15
-  // end at the wall time).
+  // rebuilds every in-flight episode exactly; then the wall time and its split.
   const int32_t n = config_.num_envs;
-  c.counters.push_back(n);
-  for (int32_t b = 0; b < n; ++b) c.counters.push_back((env_->episode_id(b) - b) / n);
-  for (int32_t b = 0; b < n; ++b) {
-    c.counters.push_back(static_cast<int64_t>(slot_actions_[b].size()));
-    for (int32_t a : slot_actions_[b]) c.counters.push_back(a);
-  }
-  for (double seconds :
-       {progress_.wall_seconds, progress_.rollout_seconds, progress_.update_seconds,
-        progress_.validation_seconds, progress_.split_since_seconds})
-    c.counters.push_back(static_cast<int64_t>(seconds * 1000.0));
+  for (int32_t b = 0; b < n; ++b) c.slot_episodes.push_back((env_->episode_id(b) - b) / n);
+  c.slot_actions = slot_actions_;
+  const auto ms = [](double seconds) { return static_cast<int64_t>(seconds * 1000.0); };
+  c.wall_ms = ms(progress_.wall_seconds);
+  c.rollout_ms = ms(progress_.rollout_seconds);
+  c.update_ms = ms(progress_.update_seconds);
+  c.validation_ms = ms(progress_.validation_seconds);
+  c.split_since_ms = ms(progress_.split_since_seconds);
   return SaveCheckpoint(path, c);
 }
 
@@ -411,44 +407,22 @@ Status Trainer::Resume(const std::string& path) {
   if (c.rng_state.size() != 4) return DataLoss(path + ": generator state missing");
   rng_.SetState(c.rng_state.data());
   const int32_t n = config_.num_envs;
-  size_t pos = 0;
-  auto next = [&]() -> StatusOr<int64_t> {
-    if (pos >= c.counters.size()) return DataLoss(path + ": slot counters truncated");
-    return c.counters[pos++];
-  };
-  PACKTREE_ASSIGN_OR_RETURN(int64_t stored_n, next());
-  if (stored_n != n)
-    return InvalidArgument(path + ": written with num_envs " + std::to_string(stored_n) +
-                           ", the config asks for " + std::to_string(n));
-  std::vector<int64_t> ks(n);
-  for (int32_t b = 0; b < n; ++b) {
-    PACKTREE_ASSIGN_OR_RETURN(ks[b], next());
-  }
-  for (int32_t b = 0; b < n; ++b) {
-    PACKTREE_ASSIGN_OR_RETURN(int64_t len, next());
-    slot_actions_[b].clear();
-    for (int64_t i = 0; i < len; ++i) {
-      PACKTREE_ASSIGN_OR_RETURN(int64_t a, next());
-      slot_actions_[b].push_back(static_cast<int32_t>(a));
-    }
-  }
-  PACKTREE_ASSIGN_OR_RETURN(int64_t ms, next());
-  elapsed_before_ = ms / 1000.0;
+  if (c.slot_episodes.empty())
+    return InvalidArgument(path + ": holds no rollout state (not written by packtree train)");
+  if (c.slot_episodes.size() != static_cast<size_t>(n))
+    return InvalidArgument(path + ": written with num_envs " +
+                           std::to_string(c.slot_episodes.size()) + ", the config asks for " +
+                           std::to_string(n));
+  slot_actions_ = c.slot_actions;
+  elapsed_before_ = c.wall_ms / 1000.0;
   // A resume that is already past its budget runs no update; it reports the checkpoint's state.
   progress_.wall_seconds = elapsed_before_;
   progress_.steps_per_second = progress_.env_steps / std::max(1e-9, elapsed_before_);
-  if (pos == c.counters.size()) {
-    // An older checkpoint without the time split: the split counts from the resume.
-    progress_.split_since_seconds = elapsed_before_;
-  } else {
-    for (double* seconds : {&progress_.rollout_seconds, &progress_.update_seconds,
-                            &progress_.validation_seconds, &progress_.split_since_seconds}) {
-      PACKTREE_ASSIGN_OR_RETURN(int64_t part_ms, next());
-      *seconds = part_ms / 1000.0;
-    }
-  }
-  if (pos != c.counters.size()) return DataLoss(path + ": unexpected slot counters at the end");
-  return env_->Restore(ks, slot_actions_);
+  progress_.rollout_seconds = c.rollout_ms / 1000.0;
+  progress_.update_seconds = c.update_ms / 1000.0;
+  progress_.validation_seconds = c.validation_ms / 1000.0;
+  progress_.split_since_seconds = c.split_since_ms / 1000.0;
+  return env_->Restore(c.slot_episodes, slot_actions_);
 }
 
 Status Trainer::RestoreLog(const std::string& path) {

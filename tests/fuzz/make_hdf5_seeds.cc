@@ -25,7 +25,9 @@ int main(int argc, char** argv) {
   c.episodes = 5;
   c.best_validation = 0.5;
   c.rng_state = {1, 2, 3, 4};
-  c.counters = {7};
+  c.slot_episodes = {7, 0};
+  c.slot_actions = {{1, 2}, {}};
+  c.wall_ms = 1000;
   Status s = SaveCheckpoint(out + "/checkpoint/small.h5", c);
   printf("ckpt %s\n", s.ToString().c_str());
   Checkpoint e;

@@ -1,5 +1,7 @@
-add_library(packtree_train_test_fixture STATIC replay_fixture.cc)
-target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json)
+add_library(packtree_train_test_fixture STATIC replay_fixture.cc checkpoint_v1.cc)
+target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json
+  ${HDF5_C_LIBRARIES})
+target_include_directories(packtree_train_test_fixture PRIVATE ${HDF5_INCLUDE_DIRS})
 
 foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
   packtree_add_test(train_${name} SOURCES ${name}.cc
@@ -8,7 +10,8 @@ foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
 endforeach()
 
 # The trainer (determinism, resume, checkpoint as a policy, config).
-packtree_add_test(train_trainer_test SOURCES trainer_test.cc DEPS packtree::train LABELS train)
+packtree_add_test(train_trainer_test SOURCES trainer_test.cc
+  DEPS packtree_train_test_fixture packtree::train LABELS train)
 
 # The encoder option (sw-gan / gat / reference): config, network layout, training, checkpoint.
 packtree_add_test(train_encoder_option_test SOURCES encoder_option_test.cc DEPS packtree::train

@@ -1,5 +1,6 @@
 // Checkpoints: exact round trip, byte-identical files, and one clear error line for each way a
-// file can be bad (missing, truncated, garbage, wrong schema, changed layout, flipped byte).
+// file can be bad (missing, truncated, garbage, wrong schema, changed layout, flipped byte);
+// schema version 1 files (positional counters, both layouts) load into the named fields.
 #include "train/checkpoint.h"
 
 #include <gtest/gtest.h>
@@ -10,6 +11,7 @@
 #include <fstream>
 
 #include "core/random.h"
+#include "tests/train/checkpoint_v1.h"
 #include "tests/train/replay_fixture.h"
 
 namespace packtree::train {
@@ -34,7 +36,13 @@ Checkpoint Sample() {
   c.episodes = 123;
   c.best_validation = 0.6875;
   c.rng_state = {1, 2, 0xFFFFFFFFFFFFFFFFull, 4, 5, 6, 7, 8};
-  c.counters = {-1, 0, 9};
+  c.slot_episodes = {0, 3, 1};
+  c.slot_actions = {{4, 0, 2}, {}, {7}};
+  c.wall_ms = 98765;
+  c.rollout_ms = 50000;
+  c.update_ms = 30000;
+  c.validation_ms = 4000;
+  c.split_since_ms = 1234;
   return c;
 }
 
@@ -52,7 +60,13 @@ void ExpectEqual(const Checkpoint& a, const Checkpoint& b) {
   EXPECT_EQ(a.episodes, b.episodes);
   EXPECT_EQ(a.best_validation, b.best_validation);
   EXPECT_EQ(a.rng_state, b.rng_state);
-  EXPECT_EQ(a.counters, b.counters);
+  EXPECT_EQ(a.slot_episodes, b.slot_episodes);
+  EXPECT_EQ(a.slot_actions, b.slot_actions);
+  EXPECT_EQ(a.wall_ms, b.wall_ms);
+  EXPECT_EQ(a.rollout_ms, b.rollout_ms);
+  EXPECT_EQ(a.update_ms, b.update_ms);
+  EXPECT_EQ(a.validation_ms, b.validation_ms);
+  EXPECT_EQ(a.split_since_ms, b.split_since_ms);
 }
 
 void WriteBytes(const std::string& path, const std::string& bytes) {
@@ -79,7 +93,8 @@ TEST(Checkpoint, EmptyOptionalPartsRoundTrip) {
   c.adam_m.clear();
   c.adam_v.clear();
   c.rng_state.clear();
-  c.counters.clear();
+  c.slot_episodes.clear();
+  c.slot_actions.clear();
   c.config_json.clear();
   ASSERT_TRUE(SaveCheckpoint(dir + "/a.h5", c).ok());
   StatusOr<Checkpoint> back = LoadCheckpoint(dir + "/a.h5");
@@ -236,7 +251,62 @@ TEST(Checkpoint, WrongSchemaVersion) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_EQ(r.status().message(),
-            "checkpoint " + path + ": schema version 2, this build reads version 1");
+            "checkpoint " + path + ": schema version 3, this build reads versions 1 to 2");
+}
+
+TEST(Checkpoint, SchemaVersion1CountersLoadIntoTheNamedFields) {
+  const std::string dir = TempDir("ckpt_v1");
+  const Checkpoint c = Sample();
+  // The second layout carries everything.
+  ASSERT_TRUE(SaveCheckpoint(dir + "/split.h5", c).ok());
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(dir + "/split.h5", testing::Version1Layout::kTimeSplit).ok());
+  StatusOr<Checkpoint> split = LoadCheckpoint(dir + "/split.h5", c.param_names, c.param_rows,
+                                              c.param_cols);
+  ASSERT_TRUE(split.ok()) << split.status().message();
+  ExpectEqual(c, *split);
+  // The first layout ends at the wall time: the split counts from it, its parts are 0.
+  ASSERT_TRUE(SaveCheckpoint(dir + "/wall.h5", c).ok());
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(dir + "/wall.h5", testing::Version1Layout::kWallTimeOnly).ok());
+  StatusOr<Checkpoint> wall = LoadCheckpoint(dir + "/wall.h5");
+  ASSERT_TRUE(wall.ok()) << wall.status().message();
+  Checkpoint expected = c;
+  expected.rollout_ms = expected.update_ms = expected.validation_ms = 0;
+  expected.split_since_ms = expected.wall_ms;
+  ExpectEqual(expected, *wall);
+  // Saving it again writes version 2 with the same content.
+  ASSERT_TRUE(SaveCheckpoint(dir + "/again.h5", *wall).ok());
+  ExpectEqual(expected, *LoadCheckpoint(dir + "/again.h5"));
+  // No rollout state: empty counters.
+  Checkpoint bare = Sample();
+  bare.slot_episodes.clear();
+  bare.slot_actions.clear();
+  bare.wall_ms = bare.rollout_ms = bare.update_ms = bare.validation_ms = bare.split_since_ms = 0;
+  ASSERT_TRUE(SaveCheckpoint(dir + "/bare.h5", bare).ok());
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(dir + "/bare.h5", testing::Version1Layout::kTimeSplit).ok());
+  StatusOr<Checkpoint> b = LoadCheckpoint(dir + "/bare.h5");
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  ExpectEqual(bare, *b);
+  // Counters that fit neither layout are refused, saying why.
+  ASSERT_TRUE(SaveCheckpoint(dir + "/bad.h5", c).ok());
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(dir + "/bad.h5", testing::Version1Layout::kTimeSplit, 1).ok());
+  StatusOr<Checkpoint> bad = LoadCheckpoint(dir + "/bad.h5");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(bad.status().message(),
+            "checkpoint " + dir +
+                "/bad.h5: counters (schema version 1) hold 6 values after the slots; the layouts "
+                "packtree train wrote hold 1 (the wall time) or 5 (the wall time and its split)");
+}
+
+TEST(Checkpoint, InconsistentSlotFieldsAreRefused) {
+  const std::string dir = TempDir("ckpt_slots");
+  Checkpoint c = Sample();
+  c.slot_actions.pop_back();
+  EXPECT_EQ(SaveCheckpoint(dir + "/a.h5", c).code(), StatusCode::kInvalidArgument);
 }
 
 TEST(Checkpoint, ChangedParameterLayoutNamesTheFirstDifferingTensor) {

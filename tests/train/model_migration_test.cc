@@ -1,5 +1,6 @@
 // Every committed model (models/*.h5, checkpoint schema version 1, both layouts of its positional
-// counters) still loads and plays exactly as it did when it was committed: the utilization of the
+// counters) still loads, its counters become the named fields (slots, time split), and it plays
+// exactly as it did when it was committed: the utilization of the
 // first 20 test sequences (seed 1, the `packtree eval --seed 1` episodes) of its named setting is
 // compared with values measured with the code of commit 1c05cd4, before the schema version 2.
 // The comparison is exact (same code path, same summation order).
@@ -10,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/evaluate.h"
@@ -28,6 +30,16 @@ struct Expected {
   const char* file;
   std::vector<double> utilization;  // (kSequences)
 };
+
+// The version 1 counters layout of each committed model (docs/checkpoint_format.md): the first
+// (ends at the wall time) or the second (with the time split).
+const std::vector<std::pair<std::string, bool>>& ExpectedTimeSplit() {
+  static const std::vector<std::pair<std::string, bool>> layouts = {
+      {"pct-s1-10min.h5", false}, {"pct-s1.h5", false},  {"pct-s2.h5", false},
+      {"pct-s3.h5", false},       {"seed-e1.h5", false}, {"seed-e2.h5", true},
+  };
+  return layouts;
+}
 
 // Measured at commit 1c05cd4 (schema version 1 reader) with this test's own loop.
 const std::vector<Expected>& ExpectedModels() {
@@ -126,6 +138,32 @@ TEST(ModelMigration, EveryCommittedModelEvaluatesAsBefore) {
   std::string listing;
   for (const std::string& file : files) {
     SCOPED_TRACE(file);
+    // The version 1 counters become the named fields: one slot per environment, each with the
+    // actions of its in-flight episode, and the wall time (with its split in the second layout).
+    StatusOr<Checkpoint> c = LoadCheckpoint(dir + "/" + file);
+    ASSERT_TRUE(c.ok()) << c.status().message();
+    StatusOr<TrainConfig> config = TrainConfig::FromJson(c->config_json, file);
+    ASSERT_TRUE(config.ok()) << config.status().message();
+    EXPECT_EQ(c->slot_episodes.size(), static_cast<size_t>(config->num_envs));
+    EXPECT_EQ(c->slot_actions.size(), static_cast<size_t>(config->num_envs));
+    int64_t started = 0;
+    for (int64_t k : c->slot_episodes) started += k;
+    EXPECT_GT(started, 0);
+    EXPECT_LE(started, c->episodes);
+    EXPECT_GT(c->wall_ms, 0);
+    const bool split = c->rollout_ms > 0;
+    const auto& layouts = ExpectedTimeSplit();
+    auto layout = std::find_if(layouts.begin(), layouts.end(),
+                               [&](const auto& e) { return e.first == file; });
+    if (layout != layouts.end()) {
+      EXPECT_EQ(split, layout->second);
+      if (!split) {
+        EXPECT_EQ(c->split_since_ms, c->wall_ms);
+        EXPECT_EQ(c->update_ms, 0);
+      } else {
+        EXPECT_LT(c->rollout_ms + c->update_ms + c->validation_ms, c->wall_ms);
+      }
+    }
     const std::vector<double> got = Evaluate(dir + "/" + file);
     listing += Listing(file, got);
     const auto& models = ExpectedModels();

@@ -1,15 +1,18 @@
 // The trainer: same seed => the same run (log and parameters); a resumed run continues exactly
-// like an uninterrupted one; the config round-trips and rejects bad input with the field named.
-// Comparisons are exact (same code path, same summation order).
+// like an uninterrupted one (also from either layout of a schema version 1 checkpoint); the
+// config round-trips and rejects bad input with the field named. Comparisons are exact (same code
+// path, same summation order).
 #include "train/trainer.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "core/evaluate.h"
+#include "tests/train/checkpoint_v1.h"
 #include "train/checkpoint.h"
 #include "train/config.h"
 #include "train/network.h"
@@ -124,20 +127,37 @@ TEST(Trainer, ResumeContinuesBitIdentically) {
   EXPECT_GE(rest->last.validation_seconds, part->last.validation_seconds);
 }
 
-TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
-  // Checkpoints written before 2026-12-15 end their counters at the wall time; such a resume
-  // works and its split counts from the resume point.
+TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
   TrainConfig first = TinyConfig();
   first.steps = 8 * 8 * 4;
   TrainOptions o1;
   o1.out_dir = Dir("old");
   auto part = Train(first, o1);
   ASSERT_TRUE(part.ok()) << part.status().message();
-  auto c = LoadCheckpoint(part->last_checkpoint);
-  ASSERT_TRUE(c.ok());
-  c->counters.resize(c->counters.size() - 4);  // drop rollout, update, validation, split_since
+  TrainOptions o0;
+  o0.out_dir = Dir("whole_for_old");
+  auto whole = Train(TinyConfig(), o0);
+  ASSERT_TRUE(whole.ok()) << whole.status().message();
+  // The second version 1 layout (with the time split) resumes exactly, split included.
+  const std::string split_path = Dir("old") + "/version1_split.h5";
+  std::filesystem::copy_file(part->last_checkpoint, split_path);
+  ASSERT_TRUE(testing::RewriteAsVersion1(split_path, testing::Version1Layout::kTimeSplit).ok());
+  {
+    TrainOptions o;
+    o.out_dir = Dir("old_split");
+    o.resume = split_path;
+    auto rest = Train(TinyConfig(), o);
+    ASSERT_TRUE(rest.ok()) << rest.status().message();
+    EXPECT_EQ(LoadCheckpoint(rest->last_checkpoint)->params,
+              LoadCheckpoint(whole->last_checkpoint)->params);
+    EXPECT_EQ(rest->last.split_since_seconds, 0);
+    EXPECT_GT(rest->last.update_seconds, part->last.update_seconds);
+  }
+  // The first layout ends its counters at the wall time; such a resume works and its split
+  // counts from the resume point.
   const std::string old_path = Dir("old") + "/old_format.h5";
-  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  std::filesystem::copy_file(part->last_checkpoint, old_path);
+  ASSERT_TRUE(testing::RewriteAsVersion1(old_path, testing::Version1Layout::kWallTimeOnly).ok());
   TrainOptions o2;
   o2.out_dir = Dir("old");
   o2.resume = old_path;
@@ -157,15 +177,19 @@ TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
   EXPECT_EQ(none->last.updates, 4);
   EXPECT_DOUBLE_EQ(none->last.wall_seconds, rest->last.split_since_seconds);
   EXPECT_GT(none->last.steps_per_second, 0);
-  // One counter too many is damage, named.
-  c->counters.resize(c->counters.size() + 6, 0);
-  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  // Counters that fit neither layout are damage, named.
+  const std::string bad_path = Dir("old") + "/bad_format.h5";
+  std::filesystem::copy_file(part->last_checkpoint, bad_path);
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(bad_path, testing::Version1Layout::kWallTimeOnly, 6).ok());
   TrainOptions o3;
   o3.out_dir = Dir("old");
-  o3.resume = old_path;
+  o3.resume = bad_path;
   auto bad = Train(TinyConfig(), o3);
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("unexpected slot counters"), std::string::npos)
+  EXPECT_NE(bad.status().message().find("counters (schema version 1) hold 7 values after the "
+                                        "slots"),
+            std::string::npos)
       << bad.status().message();
 }
 
