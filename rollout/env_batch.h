@@ -77,6 +77,13 @@ class EnvBatch {
   const Setting& setting() const { return setting_; }
   const EnvBatchOptions& options() const { return options_; }
   const Environment& env(int32_t b) const { return *envs_[b]; }
+  // Binds `workspace` to slot b's environment and returns it, for code that runs a core Policy on
+  // a slot between steps (e.g. the trainer's warm-start heuristic; a Policy's scratch is the
+  // environment's workspace). The next Step, Reset or Restore binds the batch's own again.
+  const Environment& BindWorkspace(int32_t b, Workspace* workspace) {
+    envs_[b]->BindWorkspace(workspace);
+    return *envs_[b];
+  }
   int64_t episode_id(int32_t b) const { return episode_id_[b]; }
   // Of the last Step: reward (B) and done (B: the slot finished an episode and was reset).
   const float* rewards() const { return rewards_.data(); }

@@ -1,8 +1,8 @@
 #include "train/trainer.h"
 
-#include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,10 @@ namespace packtree::train {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
 
 Status MakeDirs(const std::string& dir) {
   std::string path;
@@ -66,6 +71,7 @@ class Trainer {
   StatusOr<TrainResult> Run();
 
  private:
+  StatusOr<TrainResult> RunInArena();
   Status Setup();
   Status Rollout();
   void ComputeAdvantages();
@@ -84,6 +90,9 @@ class Trainer {
   TrainOptions options_;
   Rng rng_;
   int threads_ = 1;
+  // All parallel work of the run (rollout, gathers, gradients) runs in this arena, so the thread
+  // count is the trainer's own, not a process-wide limit.
+  std::unique_ptr<tbb::task_arena> arena_;
   std::unique_ptr<rollout::EnvBatch> env_;
   std::unique_ptr<ReplayBuffer> replay_;
   std::unique_ptr<PolicyModel> act_model_;
@@ -101,14 +110,13 @@ class Trainer {
   int64_t episodes_ = 0;
   Clock::time_point start_;
   double elapsed_before_ = 0;  // wall seconds of the run before a resume
-  std::FILE* log_ = nullptr;
+  std::unique_ptr<std::FILE, FileCloser> log_;
   std::unique_ptr<ReplayWriter> replay_writer_;
   int64_t replay_persisted_ = 0;
   std::vector<CurvePoint> curve_;
 };
 
 Status Trainer::Setup() {
-  threads_ = config_.threads > 0 ? config_.threads : tbb::info::default_concurrency();
   rollout::EnvBatchOptions eo;
   eo.batch_size = config_.num_envs;
   eo.seed = config_.seed;
@@ -165,8 +173,7 @@ Status Trainer::Rollout() {
       chosen_log_probs_[b] = log_probs_[c0 + actions_[b]];
       heuristic_actions_[b] = -1;
       if (bc) {
-        const Environment& env = env_->env(b);
-        const_cast<Environment&>(env).BindWorkspace(heuristic_ws_.get());
+        const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
         Rng hr(config_.seed + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
         const Decision d = heuristic_->Decide(env, hr);
         int32_t a = d.candidate;
@@ -451,19 +458,28 @@ Status Trainer::RestoreLog(const std::string& path) {
 
 Status Trainer::WriteLogRow() {
   const TrainProgress& p = progress_;
-  std::fprintf(log_, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n",
+  std::FILE* log = log_.get();
+  std::fprintf(log, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n",
                static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
                p.wall_seconds, p.steps_per_second, p.train_utilization, p.validation,
                p.best_validation, p.policy_loss, p.value_loss, p.entropy, p.approx_kl, p.bc_coef);
-  if (std::ferror(log_) || std::fflush(log_) != 0)
+  if (std::ferror(log) || std::fflush(log) != 0)
     return IoError(options_.out_dir + "/train_log.csv: cannot write (disk full?)");
   return Status::Ok();
 }
 
 StatusOr<TrainResult> Trainer::Run() {
-  tbb::global_control limit(
-      tbb::global_control::max_allowed_parallelism,
-      config_.threads > 0 ? config_.threads : tbb::info::default_concurrency());
+  // The run's own arena: every parallel_for below (EnvBatch, the replay buffer's gathers, the
+  // update) is called from inside execute() and so runs on at most threads_ threads, without a
+  // process-wide tbb::global_control that would also limit the caller's other work.
+  threads_ = config_.threads > 0 ? config_.threads : tbb::info::default_concurrency();
+  arena_ = std::make_unique<tbb::task_arena>(threads_);
+  std::optional<StatusOr<TrainResult>> result;
+  arena_->execute([&] { result.emplace(RunInArena()); });
+  return std::move(*result);
+}
+
+StatusOr<TrainResult> Trainer::RunInArena() {
   PACKTREE_RETURN_IF_ERROR(MakeDirs(options_.out_dir));
   PACKTREE_RETURN_IF_ERROR(Setup());
   if (!options_.resume.empty()) PACKTREE_RETURN_IF_ERROR(Resume(options_.resume));
@@ -474,9 +490,9 @@ StatusOr<TrainResult> Trainer::Run() {
   result.last_checkpoint = options_.out_dir + "/checkpoint_last.h5";
   const bool append = !options_.resume.empty();
   if (append) PACKTREE_RETURN_IF_ERROR(RestoreLog(result.log_csv));
-  log_ = std::fopen(result.log_csv.c_str(), append ? "a" : "w");
+  log_.reset(std::fopen(result.log_csv.c_str(), append ? "a" : "w"));
   if (!log_) return IoError(result.log_csv + ": cannot open for writing");
-  if (!append) std::fprintf(log_, "%s\n", kTrainLogHeader);
+  if (!append) std::fprintf(log_.get(), "%s\n", kTrainLogHeader);
   if (config_.replay_every > 0 && config_.replay_max_transitions > 0) {
     result.replay_file = options_.out_dir +
                          (options_.resume.empty()
@@ -547,8 +563,7 @@ StatusOr<TrainResult> Trainer::Run() {
     if (options_.on_progress) options_.on_progress(progress_);
     if (config_.patience > 0 && stale >= config_.patience) break;
   }
-  std::fclose(log_);
-  log_ = nullptr;
+  log_.reset();
   if (replay_writer_) {
     Status closed = replay_writer_->Close();
     if (status.ok()) status = closed;

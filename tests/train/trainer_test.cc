@@ -1,17 +1,23 @@
 // The trainer: same seed => the same run (log and parameters); a resumed run continues exactly
 // like an uninterrupted one (also from either layout of a schema version 1 checkpoint); the
-// config round-trips and rejects bad input with the field named. Comparisons are exact (same code
-// path, same summation order).
+// config round-trips and rejects bad input with the field named; the run's parallel work stays in
+// its own arena. Comparisons are exact (same code path, same summation order).
 #include "train/trainer.h"
 
 #include <gtest/gtest.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 #include <sstream>
+#include <thread>
 
 #include "core/evaluate.h"
+#include "rollout/env_batch.h"
 #include "tests/train/checkpoint_v1.h"
 #include "train/checkpoint.h"
 #include "train/config.h"
@@ -191,6 +197,54 @@ TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
                                         "slots"),
             std::string::npos)
       << bad.status().message();
+}
+
+// Train runs its parallel work in its own arena of `threads` threads: the progress callback (in
+// the run's thread) sees that arena, and no process-wide limit is left behind.
+TEST(Trainer, RunsInItsOwnArena) {
+  const size_t before =
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+  TrainConfig c = TinyConfig();
+  c.steps = 8 * 8 * 2;
+  c.threads = 1;
+  std::vector<int> seen;
+  TrainOptions o;
+  o.out_dir = Dir("arena");
+  o.on_progress = [&](const TrainProgress&) {
+    seen.push_back(tbb::this_task_arena::max_concurrency());
+  };
+  auto r = Train(c, o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(seen, std::vector<int>({1, 1}));
+  EXPECT_EQ(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism),
+            before);
+}
+
+// What the arena relies on: EnvBatch's parallel loops called inside task_arena::execute run on
+// that arena's threads only (one arena thread: every slot steps on the calling thread).
+TEST(Trainer, EnvBatchLoopsStayInTheCallersArena) {
+  struct Threads final : rollout::SlotVisitor {
+    std::mutex mu;
+    std::set<std::thread::id> ids;
+    void BeforeStep(const Environment&, int32_t) override {
+      std::lock_guard<std::mutex> lock(mu);
+      ids.insert(std::this_thread::get_id());
+    }
+  } visitor;
+  const Setting s = *NamedSetting("pct-s1");
+  rollout::EnvBatchOptions eo;
+  eo.batch_size = 64;
+  eo.grain = 1;
+  tbb::task_arena one(1);
+  std::thread::id caller;
+  one.execute([&] {
+    caller = std::this_thread::get_id();
+    rollout::EnvBatch batch(s, eo);
+    ASSERT_TRUE(batch.Reset().ok());
+    std::vector<int32_t> actions(64, 0);
+    for (int k = 0; k < 5; ++k) ASSERT_TRUE(batch.Step(actions.data(), &visitor).ok());
+  });
+  EXPECT_EQ(visitor.ids, std::set<std::thread::id>({caller}));
 }
 
 TEST(Trainer, CheckpointPlaysAsAPolicy) {
