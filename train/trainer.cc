@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -32,6 +33,35 @@ namespace packtree::train {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Transitions per gradient chunk. Each minibatch is cut at fixed positions into chunks of this
+// many transitions (the last may be shorter), chunk c holding minibatch positions [c * kGradChunk,
+// (c + 1) * kGradChunk); every chunk's gradient goes into its own buffer, and the buffers are
+// summed in a fixed pairwise tree over the chunk ids (ReduceChunks). Which thread computes a
+// chunk, and how many threads there are, therefore cannot change a bit of the result; chunks are
+// also the unit a distributed run would spread over ranks (fixed global chunk ids). A constant,
+// never derived from the thread count: 64 keeps two threads busy on a 128-transition minibatch
+// and each chunk's matrices large enough for the kernels (docs/training.md).
+constexpr int32_t kGradChunk = 64;
+
+// Sums buffers[0..n) into buffers[0] along the aligned binary tree over the chunk ids: at stride
+// s = 1, 2, 4, ... chunk c (a multiple of 2s) adds chunk c + s. Each parameter's additions happen
+// in the same order for any schedule; a block of 2^j consecutive chunk ids starting at a multiple
+// of 2^j is one subtree, so ranks holding such blocks could reduce locally and combine the partial
+// sums along the same tree. The sum covers [0, np) in parallel blocks (each element's order is
+// fixed, so the split does not matter).
+void ReduceChunks(std::vector<std::vector<float>>& buffers, int32_t n, int64_t np) {
+  for (int32_t s = 1; s < n; s *= 2) {
+    tbb::parallel_for(int64_t{0}, (np + 4095) / 4096, [&](int64_t block) {
+      const int64_t i0 = block * 4096, i1 = std::min(np, i0 + 4096);
+      for (int32_t c = 0; c + s < n; c += 2 * s) {
+        float* dst = buffers[c].data();
+        const float* src = buffers[c + s].data();
+        for (int64_t i = i0; i < i1; ++i) dst[i] += src[i];
+      }
+    });
+  }
+}
 
 struct FileCloser {
   void operator()(std::FILE* f) const { std::fclose(f); }
@@ -76,6 +106,10 @@ class Trainer {
   Status Rollout();
   void ComputeAdvantages();
   void Update();
+  // The loss gradient of minibatch positions [c0, c0 + k) of `batch` (total transitions) into
+  // chunk_grads_[chunk] (zeroed first), with its loss statistics, on lane `lane`'s model.
+  void ChunkGradient(int lane, int32_t chunk, const std::vector<int64_t>& batch, int32_t c0,
+                     int32_t k, double bc_coef, const kernels::PpoConfig& ppo);
   StatusOr<double> Validate();
   Status SaveTo(const std::string& path);
   Status Resume(const std::string& path);
@@ -96,8 +130,20 @@ class Trainer {
   std::unique_ptr<rollout::EnvBatch> env_;
   std::unique_ptr<ReplayBuffer> replay_;
   std::unique_ptr<PolicyModel> act_model_;
-  std::vector<std::unique_ptr<PolicyModel>> learn_models_;
-  std::vector<rollout::BatchObservation> learn_obs_;
+  // One lane per thread: a model (activations) and an observation buffer, each sized for one
+  // chunk. A lane computes chunks one after another; the chunk, not the lane, owns the result.
+  struct Lane {
+    std::unique_ptr<PolicyModel> model;
+    rollout::BatchObservation obs;
+    std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
+    std::vector<int32_t> act;
+  };
+  std::vector<Lane> lanes_;
+  struct ChunkStats {
+    double pl = 0, vl = 0, ent = 0, kl = 0;
+  };
+  std::vector<std::vector<float>> chunk_grads_;  // (chunks per minibatch) x num_params
+  std::vector<ChunkStats> chunk_stats_;
   std::unique_ptr<kernels::Adam<float>> adam_;
   std::unique_ptr<Policy> heuristic_;
   std::unique_ptr<Workspace> heuristic_ws_;
@@ -129,19 +175,26 @@ Status Trainer::Setup() {
   replay_ = std::make_unique<ReplayBuffer>(setting_.bin, cap);
   act_model_ = std::make_unique<PolicyModel>(
       config_, setting_, std::max(config_.num_envs, config_.val_sequences), false);
-  const int32_t part = (config_.minibatch + threads_ - 1) / threads_;
-  for (int i = 0; i < threads_; ++i) {
-    learn_models_.push_back(std::make_unique<PolicyModel>(config_, setting_, part, true));
-    learn_obs_.emplace_back();
-    rollout::AllocateObservation(part, setting_.capacity.max_items,
-                                 setting_.capacity.max_candidates, &learn_obs_.back());
+  // A2C takes the whole iteration as one minibatch.
+  const int32_t max_minibatch =
+      config_.algorithm == "a2c" ? static_cast<int32_t>(transitions) : config_.minibatch;
+  const int32_t chunk_states = std::min(kGradChunk, max_minibatch);
+  lanes_.resize(threads_);
+  for (Lane& lane : lanes_) {
+    lane.model = std::make_unique<PolicyModel>(config_, setting_, chunk_states, true);
+    rollout::AllocateObservation(chunk_states, setting_.capacity.max_items,
+                                 setting_.capacity.max_candidates, &lane.obs);
   }
+  const int32_t max_chunks = (max_minibatch + kGradChunk - 1) / kGradChunk;
+  chunk_grads_.resize(max_chunks);
+  chunk_stats_.resize(max_chunks);
   kernels::Rng init_rng(config_.seed);
   act_model_->net().Init(init_rng, act_model_->store().data());
   kernels::AdamConfig ac;
   ac.learning_rate = config_.learning_rate;
   ac.max_grad_norm = config_.max_grad_norm;
   adam_ = std::make_unique<kernels::Adam<float>>(act_model_->store().size(), ac);
+  for (auto& g : chunk_grads_) g.assign(act_model_->store().size(), 0.0f);
   if (config_.warm_updates > 0 && config_.bc_coef > 0) {
     PACKTREE_ASSIGN_OR_RETURN(heuristic_, MakeHeuristic(config_.warm_heuristic, setting_));
     heuristic_ws_ = std::make_unique<Workspace>(setting_);
@@ -235,6 +288,50 @@ void Trainer::ComputeAdvantages() {
     advantages_[i] = static_cast<float>((advantages_[i] - mean) * inv);
 }
 
+void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_t>& batch,
+                            int32_t c0, int32_t k, double bc_coef, const kernels::PpoConfig& ppo) {
+  const bool a2c = config_.algorithm == "a2c";
+  const int32_t total = static_cast<int32_t>(batch.size());
+  Lane& lane = lanes_[lane_id];
+  PolicyModel& model = *lane.model;
+  rollout::BatchObservation& obs = lane.obs;
+  const int64_t* idx = batch.data() + c0;
+  replay_->Gather(idx, k, &obs);
+  lane.lp.resize(obs.num_candidates);
+  lane.dlp.resize(obs.num_candidates);
+  for (auto* v : {&lane.v, &lane.dv, &lane.old_lp, &lane.adv, &lane.ret, &lane.old_v}) v->resize(k);
+  lane.act.resize(k);
+  for (int32_t i = 0; i < k; ++i) {
+    lane.act[i] = replay_->action()[idx[i]];
+    lane.old_lp[i] = replay_->log_prob()[idx[i]];
+    lane.adv[i] = advantages_[idx[i]];
+    lane.ret[i] = returns_[idx[i]];
+    lane.old_v[i] = replay_->value()[idx[i]];
+  }
+  const float* params = act_model_->store().data();
+  model.Forward(params, obs, lane.lp.data(), lane.v.data(), true);
+  const kernels::PpoStats st =
+      kernels::PpoLoss(k, obs.cand_offsets.data(), lane.lp.data(), nullptr, lane.act.data(),
+                       lane.old_lp.data(), lane.adv.data(), ppo, lane.dlp.data());
+  const double vl =
+      kernels::ValueLoss(k, lane.v.data(), lane.ret.data(), a2c ? nullptr : lane.old_v.data(),
+                         config_.value_clip, lane.dv.data());
+  // Losses are means over the chunk; scale to a mean over the whole minibatch.
+  const float w = static_cast<float>(k) / total;
+  for (float& x : lane.dlp) x *= w;
+  for (float& x : lane.dv) x *= static_cast<float>(w * config_.value_coef);
+  if (bc_coef > 0) {
+    for (int32_t i = 0; i < k; ++i) {
+      const int32_t h = replay_->heuristic_action()[idx[i]];
+      if (h >= 0) lane.dlp[obs.cand_offsets[i] + h] -= static_cast<float>(bc_coef / total);
+    }
+  }
+  std::vector<float>& grads = chunk_grads_[chunk];
+  std::fill(grads.begin(), grads.end(), 0.0f);
+  model.Backward(params, grads.data(), lane.dlp.data(), lane.dv.data());
+  chunk_stats_[chunk] = {st.policy_loss * k, vl * k, st.entropy * k, st.approx_kl * k};
+}
+
 void Trainer::Update() {
   const bool a2c = config_.algorithm == "a2c";
   const int epochs = a2c ? 1 : config_.epochs;
@@ -248,84 +345,30 @@ void Trainer::Update() {
   ppo.clip = a2c ? 1e9 : config_.clip;
   ppo.entropy_coef = config_.entropy_coef;
   float* params = act_model_->store().data();
-  float* grads = act_model_->store().grad();
-  const int64_t np = act_model_->store().size();
   double sum_pl = 0, sum_vl = 0, sum_ent = 0, sum_kl = 0;
   int64_t count = 0;
-  struct PartStats {
-    double pl = 0, vl = 0, ent = 0, kl = 0;
-  };
-  std::vector<PartStats> part_stats(threads_);
   for (int epoch = 0; epoch < epochs; ++epoch) {
     const auto batches = replay_->ShuffledMinibatches(mb, rng_);
     for (const auto& batch : batches) {
-      // A2C's single batch may exceed the per-thread capacity: process it in chunks.
+      // Fixed chunks (kGradChunk), computed by whichever lane is free, reduced in a fixed tree.
       const int32_t total = static_cast<int32_t>(batch.size());
-      const int32_t cap = learn_models_[0]->max_states();
-      const int32_t chunks = (total + cap - 1) / cap;
-      const int32_t per = (total + chunks - 1) / chunks;
-      for (auto& m : learn_models_) m->store().ZeroGrad();
-      std::fill(part_stats.begin(), part_stats.end(), PartStats{});
-      tbb::parallel_for(0, threads_, [&](int worker) {
-        PolicyModel& model = *learn_models_[worker];
-        rollout::BatchObservation& obs = learn_obs_[worker];
-        std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
-        std::vector<int32_t> act;
-        for (int32_t c0 = worker * per; c0 < total; c0 += threads_ * per) {
-          const int32_t k = std::min(per, total - c0);
-          const int64_t* idx = batch.data() + c0;
-          replay_->Gather(idx, k, &obs);
-          lp.resize(obs.num_candidates);
-          dlp.resize(obs.num_candidates);
-          v.resize(k);
-          dv.resize(k);
-          act.resize(k);
-          old_lp.resize(k);
-          adv.resize(k);
-          ret.resize(k);
-          old_v.resize(k);
-          for (int32_t i = 0; i < k; ++i) {
-            act[i] = replay_->action()[idx[i]];
-            old_lp[i] = replay_->log_prob()[idx[i]];
-            adv[i] = advantages_[idx[i]];
-            ret[i] = returns_[idx[i]];
-            old_v[i] = replay_->value()[idx[i]];
-          }
-          model.Forward(params, obs, lp.data(), v.data(), true);
-          const kernels::PpoStats st =
-              kernels::PpoLoss(k, obs.cand_offsets.data(), lp.data(), nullptr, act.data(),
-                               old_lp.data(), adv.data(), ppo, dlp.data());
-          const double vl = kernels::ValueLoss(
-              k, v.data(), ret.data(), a2c ? nullptr : old_v.data(), config_.value_clip, dv.data());
-          // Losses are means over the chunk; scale to a mean over the whole minibatch.
-          const float w = static_cast<float>(k) / total;
-          for (float& x : dlp) x *= w;
-          for (float& x : dv) x *= static_cast<float>(w * config_.value_coef);
-          if (bc_coef > 0) {
-            for (int32_t i = 0; i < k; ++i) {
-              const int32_t h = replay_->heuristic_action()[idx[i]];
-              if (h >= 0) dlp[obs.cand_offsets[i] + h] -= static_cast<float>(bc_coef / total);
-            }
-          }
-          model.Backward(params, model.store().grad(), dlp.data(), dv.data());
-          PartStats& ps = part_stats[worker];
-          ps.pl += st.policy_loss * k;
-          ps.vl += vl * k;
-          ps.ent += st.entropy * k;
-          ps.kl += st.approx_kl * k;
+      const int32_t chunks = (total + kGradChunk - 1) / kGradChunk;
+      PACKTREE_CHECK(chunks <= static_cast<int32_t>(chunk_grads_.size()));
+      const int lanes = std::min<int>(threads_, chunks);
+      std::atomic<int32_t> next{0};
+      tbb::parallel_for(0, lanes, [&](int lane) {
+        for (int32_t c; (c = next.fetch_add(1, std::memory_order_relaxed)) < chunks;) {
+          const int32_t c0 = c * kGradChunk;
+          ChunkGradient(lane, c, batch, c0, std::min(kGradChunk, total - c0), bc_coef, ppo);
         }
       });
-      std::fill(grads, grads + np, 0.0f);
-      for (auto& m : learn_models_) {
-        const float* g = m->store().grad();
-        for (int64_t i = 0; i < np; ++i) grads[i] += g[i];
-      }
-      adam_->Step(params, grads);
-      for (const auto& ps : part_stats) {
-        sum_pl += ps.pl;
-        sum_vl += ps.vl;
-        sum_ent += ps.ent;
-        sum_kl += ps.kl;
+      ReduceChunks(chunk_grads_, chunks, act_model_->store().size());
+      adam_->Step(params, chunk_grads_[0].data());
+      for (int32_t c = 0; c < chunks; ++c) {
+        sum_pl += chunk_stats_[c].pl;
+        sum_vl += chunk_stats_[c].vl;
+        sum_ent += chunk_stats_[c].ent;
+        sum_kl += chunk_stats_[c].kl;
       }
       count += total;
     }
@@ -470,8 +513,8 @@ Status Trainer::WriteLogRow() {
 
 StatusOr<TrainResult> Trainer::Run() {
   // The run's own arena: every parallel_for below (EnvBatch, the replay buffer's gathers, the
-  // update) is called from inside execute() and so runs on at most threads_ threads, without a
-  // process-wide tbb::global_control that would also limit the caller's other work.
+  // gradient chunks) is called from inside execute() and so runs on at most threads_ threads,
+  // without a process-wide tbb::global_control that would also limit the caller's other work.
   threads_ = config_.threads > 0 ? config_.threads : tbb::info::default_concurrency();
   arena_ = std::make_unique<tbb::task_arena>(threads_);
   std::optional<StatusOr<TrainResult>> result;

@@ -1,6 +1,6 @@
-// The trainer: same seed => the same run (log and parameters); a resumed run continues exactly
-// like an uninterrupted one (also from either layout of a schema version 1 checkpoint); the
-// config round-trips and rejects bad input with the field named; the run's parallel work stays in
+// The trainer: same seed => the same run (log and parameters), whatever the thread count; a
+// resumed run continues exactly like an uninterrupted one (also from either layout of a schema
+// version 1 checkpoint); the config round-trips and rejects bad input with the field named; the run's parallel work stays in
 // its own arena. Comparisons are exact (same code path, same summation order).
 #include "train/trainer.h"
 
@@ -9,6 +9,7 @@
 #include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -197,6 +198,60 @@ TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
                                         "slots"),
             std::string::npos)
       << bad.status().message();
+}
+
+// A config whose minibatches span several gradient chunks (kGradChunk = 64 transitions): 8 x 24
+// = 192 transitions per iteration, minibatches of 160 (chunks of 64, 64, 32) and 32.
+TrainConfig MultiChunkConfig() {
+  TrainConfig c = TinyConfig();
+  c.horizon = 24;
+  c.minibatch = 160;
+  c.steps = 8 * 24 * 3;  // 3 updates
+  c.val_every = 1;
+  c.lr_decay_begin = c.lr_decay_end = 0;
+  return c;
+}
+
+std::string RawBytes(const std::vector<float>& v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+}
+
+// The house rule: the same seed and config give the same run with 1, 2 or N threads, bit for bit
+// (parameters, optimizer moments, every logged number).
+TEST(Trainer, ThreadCountDoesNotChangeTheRun) {
+  for (const char* algorithm : {"ppo", "a2c"}) {
+    SCOPED_TRACE(algorithm);
+    std::string log1;
+    Checkpoint c1;
+    for (int threads : std::string(algorithm) == "ppo" ? std::vector<int>{1, 2, 3}
+                                                       : std::vector<int>{1, 2}) {
+      SCOPED_TRACE(threads);
+      TrainConfig c = MultiChunkConfig();
+      c.algorithm = algorithm;
+      c.threads = threads;
+      TrainOptions o;
+      o.out_dir = Dir(std::string("threads_") + algorithm + std::to_string(threads));
+      auto r = Train(c, o);
+      ASSERT_TRUE(r.ok()) << r.status().message();
+      EXPECT_EQ(r->last.updates, 3);
+      auto ck = LoadCheckpoint(r->last_checkpoint);
+      ASSERT_TRUE(ck.ok()) << ck.status().message();
+      const std::string log = LogWithoutTimes(r->log_csv);
+      if (threads == 1) {
+        log1 = log;
+        c1 = *ck;
+        continue;
+      }
+      EXPECT_EQ(log, log1);
+      ASSERT_EQ(ck->params.size(), c1.params.size());
+      EXPECT_EQ(std::memcmp(ck->params.data(), c1.params.data(), c1.params.size() * sizeof(float)),
+                0);
+      EXPECT_TRUE(RawBytes(ck->adam_m) == RawBytes(c1.adam_m));
+      EXPECT_TRUE(RawBytes(ck->adam_v) == RawBytes(c1.adam_v));
+      EXPECT_EQ(ck->slot_actions, c1.slot_actions);
+      EXPECT_EQ(ck->best_validation, c1.best_validation);
+    }
+  }
 }
 
 // Train runs its parallel work in its own arena of `threads` threads: the progress callback (in
