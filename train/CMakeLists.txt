@@ -12,6 +12,9 @@ packtree_add_library(train
     trainer.cc
   DEPS packtree::rollout packtree::kernels packtree::core TBB::tbb nlohmann_json::nlohmann_json)
 target_link_libraries(packtree_train PRIVATE packtree_hdf5)
+# zlib's crc32 for the checkpoint checksums (zlib is already linked through HDF5).
+find_package(ZLIB REQUIRED)
+target_link_libraries(packtree_train PRIVATE ZLIB::ZLIB)
 
 # The HDF5 C library as a normal target, for train/ and for the tests that read files directly
 # (FindHDF5 only sets variables in this directory).

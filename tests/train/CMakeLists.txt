@@ -1,6 +1,7 @@
 find_package(nlohmann_json 3 REQUIRED)
-add_library(packtree_train_test_fixture STATIC replay_fixture.cc)
-target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json)
+add_library(packtree_train_test_fixture STATIC replay_fixture.cc checkpoint_v1.cc)
+target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json
+  PRIVATE packtree_hdf5)
 
 foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
   packtree_add_test(train_${name} SOURCES ${name}.cc
@@ -8,7 +9,8 @@ foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
 endforeach()
 
 # The trainer (determinism, resume, checkpoint as a policy, config).
-packtree_add_test(train_trainer_test SOURCES trainer_test.cc DEPS packtree::train LABELS train)
+packtree_add_test(train_trainer_test SOURCES trainer_test.cc
+  DEPS packtree_train_test_fixture packtree::train LABELS train)
 
 # The encoder option (sw-gan / gat / reference): config, network layout, training, checkpoint.
 packtree_add_test(train_encoder_option_test SOURCES encoder_option_test.cc DEPS packtree::train
@@ -17,3 +19,7 @@ packtree_add_test(train_encoder_option_test SOURCES encoder_option_test.cc DEPS 
 # What a checkpoint was trained on: setting_definition, renamed presets, eval notes.
 packtree_add_test(train_setting_definition_test SOURCES setting_definition_test.cc
   DEPS packtree::train LABELS train)
+
+# Every committed models/*.h5 loads and evaluates exactly as it did before the schema changed.
+packtree_add_test(train_model_migration_test SOURCES model_migration_test.cc DEPS packtree::train
+  LABELS train)

@@ -1,15 +1,25 @@
-// The trainer: same seed => the same run (log and parameters); a resumed run continues exactly
-// like an uninterrupted one; the config round-trips and rejects bad input with the field named.
-// Comparisons are exact (same code path, same summation order).
+// The trainer: same seed => the same run (log and parameters), whatever the thread count; a
+// resumed run continues exactly like an uninterrupted one (also from either layout of a schema
+// version 1 checkpoint); the config round-trips and rejects bad input with the field named; the run's parallel work stays in
+// its own arena. Comparisons are exact (same code path, same summation order).
 #include "train/trainer.h"
 
 #include <gtest/gtest.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
+#include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 #include <sstream>
+#include <thread>
 
 #include "core/evaluate.h"
+#include "rollout/env_batch.h"
+#include "tests/train/checkpoint_v1.h"
 #include "train/checkpoint.h"
 #include "train/config.h"
 #include "train/network.h"
@@ -124,20 +134,37 @@ TEST(Trainer, ResumeContinuesBitIdentically) {
   EXPECT_GE(rest->last.validation_seconds, part->last.validation_seconds);
 }
 
-TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
-  // Checkpoints written before 2026-12-15 end their counters at the wall time; such a resume
-  // works and its split counts from the resume point.
+TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
   TrainConfig first = TinyConfig();
   first.steps = 8 * 8 * 4;
   TrainOptions o1;
   o1.out_dir = Dir("old");
   auto part = Train(first, o1);
   ASSERT_TRUE(part.ok()) << part.status().message();
-  auto c = LoadCheckpoint(part->last_checkpoint);
-  ASSERT_TRUE(c.ok());
-  c->counters.resize(c->counters.size() - 4);  // drop rollout, update, validation, split_since
+  TrainOptions o0;
+  o0.out_dir = Dir("whole_for_old");
+  auto whole = Train(TinyConfig(), o0);
+  ASSERT_TRUE(whole.ok()) << whole.status().message();
+  // The second version 1 layout (with the time split) resumes exactly, split included.
+  const std::string split_path = Dir("old") + "/version1_split.h5";
+  std::filesystem::copy_file(part->last_checkpoint, split_path);
+  ASSERT_TRUE(testing::RewriteAsVersion1(split_path, testing::Version1Layout::kTimeSplit).ok());
+  {
+    TrainOptions o;
+    o.out_dir = Dir("old_split");
+    o.resume = split_path;
+    auto rest = Train(TinyConfig(), o);
+    ASSERT_TRUE(rest.ok()) << rest.status().message();
+    EXPECT_EQ(LoadCheckpoint(rest->last_checkpoint)->params,
+              LoadCheckpoint(whole->last_checkpoint)->params);
+    EXPECT_EQ(rest->last.split_since_seconds, 0);
+    EXPECT_GT(rest->last.update_seconds, part->last.update_seconds);
+  }
+  // The first layout ends its counters at the wall time; such a resume works and its split
+  // counts from the resume point.
   const std::string old_path = Dir("old") + "/old_format.h5";
-  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  std::filesystem::copy_file(part->last_checkpoint, old_path);
+  ASSERT_TRUE(testing::RewriteAsVersion1(old_path, testing::Version1Layout::kWallTimeOnly).ok());
   TrainOptions o2;
   o2.out_dir = Dir("old");
   o2.resume = old_path;
@@ -157,16 +184,122 @@ TEST(Trainer, ResumeFromACheckpointWithoutTheTimeSplit) {
   EXPECT_EQ(none->last.updates, 4);
   EXPECT_DOUBLE_EQ(none->last.wall_seconds, rest->last.split_since_seconds);
   EXPECT_GT(none->last.steps_per_second, 0);
-  // One counter too many is damage, named.
-  c->counters.resize(c->counters.size() + 6, 0);
-  ASSERT_TRUE(SaveCheckpoint(old_path, *c).ok());
+  // Counters that fit neither layout are damage, named.
+  const std::string bad_path = Dir("old") + "/bad_format.h5";
+  std::filesystem::copy_file(part->last_checkpoint, bad_path);
+  ASSERT_TRUE(
+      testing::RewriteAsVersion1(bad_path, testing::Version1Layout::kWallTimeOnly, 6).ok());
   TrainOptions o3;
   o3.out_dir = Dir("old");
-  o3.resume = old_path;
+  o3.resume = bad_path;
   auto bad = Train(TinyConfig(), o3);
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("unexpected slot counters"), std::string::npos)
+  EXPECT_NE(bad.status().message().find("counters (schema version 1) hold 7 values after the "
+                                        "slots"),
+            std::string::npos)
       << bad.status().message();
+}
+
+// A config whose minibatches span several gradient chunks (kGradChunk = 64 transitions): 8 x 24
+// = 192 transitions per iteration, minibatches of 160 (chunks of 64, 64, 32) and 32.
+TrainConfig MultiChunkConfig() {
+  TrainConfig c = TinyConfig();
+  c.horizon = 24;
+  c.minibatch = 160;
+  c.steps = 8 * 24 * 3;  // 3 updates
+  c.val_every = 1;
+  c.lr_decay_begin = c.lr_decay_end = 0;
+  return c;
+}
+
+std::string RawBytes(const std::vector<float>& v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+}
+
+// The house rule: the same seed and config give the same run with 1, 2 or N threads, bit for bit
+// (parameters, optimizer moments, every logged number).
+TEST(Trainer, ThreadCountDoesNotChangeTheRun) {
+  for (const char* algorithm : {"ppo", "a2c"}) {
+    SCOPED_TRACE(algorithm);
+    std::string log1;
+    Checkpoint c1;
+    for (int threads : std::string(algorithm) == "ppo" ? std::vector<int>{1, 2, 3}
+                                                       : std::vector<int>{1, 2}) {
+      SCOPED_TRACE(threads);
+      TrainConfig c = MultiChunkConfig();
+      c.algorithm = algorithm;
+      c.threads = threads;
+      TrainOptions o;
+      o.out_dir = Dir(std::string("threads_") + algorithm + std::to_string(threads));
+      auto r = Train(c, o);
+      ASSERT_TRUE(r.ok()) << r.status().message();
+      EXPECT_EQ(r->last.updates, 3);
+      auto ck = LoadCheckpoint(r->last_checkpoint);
+      ASSERT_TRUE(ck.ok()) << ck.status().message();
+      const std::string log = LogWithoutTimes(r->log_csv);
+      if (threads == 1) {
+        log1 = log;
+        c1 = *ck;
+        continue;
+      }
+      EXPECT_EQ(log, log1);
+      ASSERT_EQ(ck->params.size(), c1.params.size());
+      EXPECT_EQ(std::memcmp(ck->params.data(), c1.params.data(), c1.params.size() * sizeof(float)),
+                0);
+      EXPECT_TRUE(RawBytes(ck->adam_m) == RawBytes(c1.adam_m));
+      EXPECT_TRUE(RawBytes(ck->adam_v) == RawBytes(c1.adam_v));
+      EXPECT_EQ(ck->slot_actions, c1.slot_actions);
+      EXPECT_EQ(ck->best_validation, c1.best_validation);
+    }
+  }
+}
+
+// Train runs its parallel work in its own arena of `threads` threads: the progress callback (in
+// the run's thread) sees that arena, and no process-wide limit is left behind.
+TEST(Trainer, RunsInItsOwnArena) {
+  const size_t before =
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+  TrainConfig c = TinyConfig();
+  c.steps = 8 * 8 * 2;
+  c.threads = 1;
+  std::vector<int> seen;
+  TrainOptions o;
+  o.out_dir = Dir("arena");
+  o.on_progress = [&](const TrainProgress&) {
+    seen.push_back(tbb::this_task_arena::max_concurrency());
+  };
+  auto r = Train(c, o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(seen, std::vector<int>({1, 1}));
+  EXPECT_EQ(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism),
+            before);
+}
+
+// What the arena relies on: EnvBatch's parallel loops called inside task_arena::execute run on
+// that arena's threads only (one arena thread: every slot steps on the calling thread).
+TEST(Trainer, EnvBatchLoopsStayInTheCallersArena) {
+  struct Threads final : rollout::SlotVisitor {
+    std::mutex mu;
+    std::set<std::thread::id> ids;
+    void BeforeStep(const Environment&, int32_t) override {
+      std::lock_guard<std::mutex> lock(mu);
+      ids.insert(std::this_thread::get_id());
+    }
+  } visitor;
+  const Setting s = *NamedSetting("pct-s1");
+  rollout::EnvBatchOptions eo;
+  eo.batch_size = 64;
+  eo.grain = 1;
+  tbb::task_arena one(1);
+  std::thread::id caller;
+  one.execute([&] {
+    caller = std::this_thread::get_id();
+    rollout::EnvBatch batch(s, eo);
+    ASSERT_TRUE(batch.Reset().ok());
+    std::vector<int32_t> actions(64, 0);
+    for (int k = 0; k < 5; ++k) ASSERT_TRUE(batch.Step(actions.data(), &visitor).ok());
+  });
+  EXPECT_EQ(visitor.ids, std::set<std::thread::id>({caller}));
 }
 
 TEST(Trainer, CheckpointPlaysAsAPolicy) {
