@@ -105,8 +105,9 @@ Zhao et al.'s figures by 1.5 / 1.6 points (docs/learned_results.md: one run each
 Under pct-massflow, the rule the seed paper most likely used, the pct-s1 / pct-s2 policies
 (trained on other items) are above every figure of the seed paper's Table 2 (RS 72.8 / 81.3%,
 CUT-2 75.8 / 82.0% against 65.3 / 70.7% and 75.3 / 76.6%), and above the policies trained under
-zhao-area on these very items: a policy trained under the strict rule keeps its caution under the
-lax one. Under zhao-area the transferred pct-s1 policy is 7-13 points below the trained ones: it
+zhao-area on these very items (one training run per policy, spread over training seeds not
+measured: an observation, not a ranking; our reading is that a policy trained under the strict
+rule keeps its caution under the lax one). Under zhao-area the transferred pct-s1 policy is 7-13 points below the trained ones: it
 never learned that rule.
 NOTES
 }
