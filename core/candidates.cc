@@ -88,14 +88,7 @@ class CandidateSink {
       if (j >= static_cast<uint64_t>(out_->capacity)) return;
       slot = static_cast<int32_t>(j);
     }
-    out_->x[slot] = b.x;
-    out_->y[slot] = b.y;
-    out_->z[slot] = b.z;
-    out_->l[slot] = b.l;
-    out_->w[slot] = b.w;
-    out_->h[slot] = b.h;
-    out_->orientation[slot] = orientation;
-    out_->order[slot] = t;
+    out_->Set(slot, b, orientation, t);
   }
   void Swap(int32_t a, int32_t b) {
     for (auto* v : {&out_->x, &out_->y, &out_->z, &out_->l, &out_->w, &out_->h, &out_->order})
@@ -119,9 +112,9 @@ inline void FitDescriptors(const PackingState& s, int32_t i, CandidateSet* out) 
   const int32_t *bl = s.box_l(), *bw = s.box_w(), *bh = s.box_h();
   const Box3 b = out->placement(i);
   const int64_t area = int64_t{b.l} * b.w;
-  out->support[i] = b.z == 0 ? 1.0f
-                             : static_cast<float>(ComputeSupport(s, b).supported_area) /
-                                   static_cast<float>(area);
+  out->support[i] =
+      b.z == 0 ? 1.0f
+               : static_cast<float>(ComputeSupport(s, b).supported_area) / static_cast<float>(area);
   // Empty volume of the prism under the footprint: l * w * z minus the boxes inside it (boxes
   // do not overlap, so the sum is exact).
   int64_t filled = 0;
@@ -322,15 +315,8 @@ AdmitResult AdmitPlacement(const PackingState& s, const Item& item, const Box3& 
   if (out->n >= out->capacity) return AdmitResult::kFull;
   if (!IsStable(s, p, item.density, ws)) return AdmitResult::kUnstable;
   const int32_t i = out->n++;
-  out->x[i] = p.x;
-  out->y[i] = p.y;
-  out->z[i] = p.z;
-  out->l[i] = p.l;
-  out->w[i] = p.w;
-  out->h[i] = p.h;
-  out->orientation[i] = orientation;
+  out->Set(i, p, orientation, out->feasible_total++);
   out->source[i] = static_cast<uint8_t>(source);
-  out->order[i] = out->feasible_total++;
   FitDescriptors(s, i, out);
   return AdmitResult::kAdmitted;
 }

@@ -34,6 +34,17 @@ struct CandidateSet {
     feasible_total = 0;
   }
   Box3 placement(int32_t i) const { return {x[i], y[i], z[i], l[i], w[i], h[i]}; }
+  // Writes candidate i's placement, orientation and stream position (not its source).
+  void Set(int32_t i, const Box3& b, int8_t orientation_id, int32_t stream_position) {
+    x[i] = b.x;
+    y[i] = b.y;
+    z[i] = b.z;
+    l[i] = b.l;
+    w[i] = b.w;
+    h[i] = b.h;
+    orientation[i] = orientation_id;
+    order[i] = stream_position;
+  }
 
   int32_t n = 0;
   int32_t feasible_total = 0;  // feasible before interception (>= n)
