@@ -14,12 +14,12 @@
 // end an episode while some stable position remains (docs/candidates.md).
 //
 // Phases of one decision (docs/architecture.md), callable separately; the fused calls compose them:
-//   ApplyDecision / ApplyPlacement   place the current item        (phase kShowing -> kAwaitingItem)
-//   SetNextItem                      the next item arrives          (kAwaitingItem -> kItemArrived)
-//   GenerateSchemeCandidates         the scheme's candidates        (kItemArrived -> kShowing | done)
-//   AdmitCandidates                  extra explicit candidates      (kShowing, may be skipped)
-//   (observe: candidates(), or the batch observation writer)
-//   Arrive = SetNextItem + GenerateSchemeCandidates;  Step = ApplyDecision + (sequence) Arrive(next)
+//   ApplyDecision / ApplyPlacement   place the current item        (phase kShowing ->
+//   kAwaitingItem) SetNextItem                      the next item arrives          (kAwaitingItem
+//   -> kItemArrived) GenerateSchemeCandidates         the scheme's candidates        (kItemArrived
+//   -> kShowing | done) AdmitCandidates                  extra explicit candidates      (kShowing,
+//   may be skipped) (observe: candidates(), or the batch observation writer) Arrive = SetNextItem +
+//   GenerateSchemeCandidates;  Step = ApplyDecision + (sequence) Arrive(next)
 // Misuse a caller can cause (an item given twice without a step, an item that fits no allowed
 // orientation, a step with no item shown) returns a Status and leaves the episode unchanged.
 #pragma once

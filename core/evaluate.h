@@ -26,11 +26,11 @@ StatusOr<StepResult> ApplyPolicyDecision(Environment& env, Policy& policy, Rng& 
 
 // Plays one episode of `items` with `policy`: an online episode (ResetOnline) fed one item at a
 // time (Arrive, decide, ApplyPolicyDecision), so it runs exactly the path a caller that sees one
-// item at a time runs, with the results of Environment::Reset(items) + Step. The environment's interception stream is seeded
-// with `seed`, the policy's with Rng(seed, 1). With `end_on_fallback` the episode also ends,
-// before placing, at the first decision flagged `Decision::fallback` (the episode end of the
-// PCT repository's heuristic code, a diagnostic for comparing with its figures); otherwise the
-// episode ends exactly when the environment has no candidate.
+// item at a time runs, with the results of Environment::Reset(items) + Step. The environment's
+// interception stream is seeded with `seed`, the policy's with Rng(seed, 1). With `end_on_fallback`
+// the episode also ends, before placing, at the first decision flagged `Decision::fallback` (the
+// episode end of the PCT repository's heuristic code, a diagnostic for comparing with its figures);
+// otherwise the episode ends exactly when the environment has no candidate.
 StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemSequence& items,
                                    uint64_t seed, bool record_placements,
                                    bool end_on_fallback = false);

@@ -343,7 +343,8 @@ std::string RenamedPreset(const std::string& old_name) {
   return "";
 }
 
-StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides) {
+StatusOr<Setting> ResolveSetting(const std::string& name,
+                                 const std::vector<std::string>& overrides) {
   PACKTREE_ASSIGN_OR_RETURN(Setting s, NamedSetting(name));
   for (const auto& kv : overrides) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));
   PACKTREE_RETURN_IF_ERROR(s.Validate());

@@ -109,6 +109,7 @@ std::string RenamedPreset(const std::string& old_name);
 
 // The named preset with `overrides` (key=value) applied in order, validated: the one resolution
 // rule of the CLI, TrainConfig and the replay reader.
-StatusOr<Setting> ResolveSetting(const std::string& name, const std::vector<std::string>& overrides);
+StatusOr<Setting> ResolveSetting(const std::string& name,
+                                 const std::vector<std::string>& overrides);
 
 }  // namespace packtree

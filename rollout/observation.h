@@ -45,7 +45,7 @@ struct StateView {
   const int32_t *cand_l = nullptr, *cand_w = nullptr, *cand_h = nullptr;  // (num_candidates)
   const int8_t* cand_orientation = nullptr;                               // (num_candidates)
   const uint8_t* cand_source = nullptr;  // (num_candidates) CandidateSource; nullptr: all scheme
-  const float *cand_support = nullptr, *cand_gap = nullptr;               // (num_candidates)
+  const float *cand_support = nullptr, *cand_gap = nullptr;  // (num_candidates)
   Item item;
 };
 

@@ -278,12 +278,12 @@ Setting MassflowBin(Size3 bin) {
 
 // Found by AllSettings/Conformance.RandomRolloutsPassTheChecker/seed_e2__ems__pct_massflow
 // (seed-c2, then named seed-e2, scheme=ems, stability=pct-massflow, GenerateSequence(seed 2024,
-// index 0), Reset seed 7, picks Rng(31, 0)): at step 12 candidate 6, x=16 y=18 z=31 19x41x16, was offered although it
-// rests on one contact [16,26) x [36,50) whose 10%-shrunk hull is [16.5, 25.5] x [37.4, 48.6]
-// and its centre x = 25.5 lies exactly on the shrunk edge: not strictly inside, unstable
-// (core/stability.h: "strictly inside"). 0.9 * 26 + 0.1 * 21 is 25.500000000000004 in doubles,
-// which suggests the shrink is computed in floating point. Same defect on seed-c2 with ev/ep/cp
-// and on zhao-rs/ep/pct-massflow (index 0, step 8, candidate 3: x=4 y=2 z=5 5x5x3, centre
+// index 0), Reset seed 7, picks Rng(31, 0)): at step 12 candidate 6, x=16 y=18 z=31 19x41x16, was
+// offered although it rests on one contact [16,26) x [36,50) whose 10%-shrunk hull is [16.5, 25.5]
+// x [37.4, 48.6] and its centre x = 25.5 lies exactly on the shrunk edge: not strictly inside,
+// unstable (core/stability.h: "strictly inside"). 0.9 * 26 + 0.1 * 21 is 25.500000000000004 in
+// doubles, which suggests the shrink is computed in floating point. Same defect on seed-c2 with
+// ev/ep/cp and on zhao-rs/ep/pct-massflow (index 0, step 8, candidate 3: x=4 y=2 z=5 5x5x3, centre
 // (6.5, 4.5) on the shrunk edge of a 6-vertex hull). The exact test: doubled coordinates and the
 // shrunk vertices 9 n v + sum(v) in units of 1 / (10 n), all integers.
 TEST(CoreRegression, CentreExactlyOnTheShrunkHullEdgeIsNotStable) {

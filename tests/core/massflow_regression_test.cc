@@ -172,9 +172,9 @@ TEST(MassflowRegression, Case7CentreOnTheEdgeBetweenTwoSupporters) {
 }
 
 // Case 8: seed-c1 (then named seed-e1), scheme=ems, seed 1, episode 824. Step 20 loads box 19
-// (centre x = 56, the edge between its contacts with boxes 3 and 5) at x = 56: the centre stays on the edge, so the
-// lever rule splits box 19's stack between boxes 3 and 5, and box 5 tips; core sent it all to
-// box 3.
+// (centre x = 56, the edge between its contacts with boxes 3 and 5) at x = 56: the centre stays on
+// the edge, so the lever rule splits box 19's stack between boxes 3 and 5, and box 5 tips; core
+// sent it all to box 3.
 TEST(MassflowRegression, Case8CentreOnTheEdgeBetweenTwoSupportersLargeBin) {
   RunCase({"seed-c1",
            {{0, 89, 0, 22, 11, 49},   {22, 50, 0, 38, 50, 15},  {22, 0, 0, 48, 22, 15},

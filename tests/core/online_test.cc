@@ -50,8 +50,8 @@ void Record(const Environment& env, Trace* t) {
   std::vector<int32_t> row;
   std::vector<float> d;
   for (int32_t i = 0; i < c.n; ++i) {
-    row.insert(row.end(), {c.x[i], c.y[i], c.z[i], c.l[i], c.w[i], c.h[i], c.orientation[i],
-                           c.source[i]});
+    row.insert(row.end(),
+               {c.x[i], c.y[i], c.z[i], c.l[i], c.w[i], c.h[i], c.orientation[i], c.source[i]});
     d.insert(d.end(), {c.support[i], c.gap[i]});
   }
   row.push_back(c.feasible_total);
@@ -163,12 +163,12 @@ std::vector<Case> Cases() {
     c.push_back({"pct-c1 " + p, Named("pct-c1"), p, 3});  // 1000 units a side
   }
   // Interception (reservoir draws from the episode Rng) and the other item sources and rules.
-  c.push_back({"pct-s3 fc cap 8 random", Named("pct-s3", {"scheme=fc", "capacity.max_candidates=8"}),
-               "random", 10});
+  c.push_back({"pct-s3 fc cap 8 random",
+               Named("pct-s3", {"scheme=fc", "capacity.max_candidates=8"}), "random", 10});
   c.push_back({"pct-c2 ems cap 10 first-fit",
                Named("pct-c2", {"scheme=ems", "capacity.max_candidates=10"}), "first-fit", 3});
-  c.push_back({"seed-e2 com-hull first-fit", Named("seed-e2", {"stability=com-hull"}), "first-fit",
-               4});
+  c.push_back(
+      {"seed-e2 com-hull first-fit", Named("seed-e2", {"stability=com-hull"}), "first-fit", 4});
   c.push_back({"zhao-cut1 cp bmf", Named("zhao-cut1", {"scheme=cp"}), "bmf", 8});
   c.push_back({"pct-s2 dbl", Named("pct-s2"), "dbl", 6});
   return c;
@@ -393,7 +393,9 @@ TEST(Admit, InfeasibleUnstableAndBadPlacementsAreRejected) {
     const PackingState& st = env.state();
     Workspace ws(s);
     const std::vector<Box3> all = AllFeasiblePlacements(st, item, ws);
-    auto feasible = [&](const Box3& b) { return std::find(all.begin(), all.end(), b) != all.end(); };
+    auto feasible = [&](const Box3& b) {
+      return std::find(all.begin(), all.end(), b) != all.end();
+    };
     const int32_t n0 = env.candidates().n;
     std::vector<Box3> offers;
     std::vector<AdmitResult> expect;
@@ -430,11 +432,10 @@ TEST(Admit, InfeasibleUnstableAndBadPlacementsAreRejected) {
     ASSERT_TRUE(n.ok());
     EXPECT_EQ(*n, 0);
     for (size_t i = 0; i < offers.size(); ++i)
-      EXPECT_EQ(got[i], expect[i]) << "item " << k << " offer " << i
-                                   << ": " << ToString(got[i]) << " vs " << ToString(expect[i]);
+      EXPECT_EQ(got[i], expect[i]) << "item " << k << " offer " << i << ": " << ToString(got[i])
+                                   << " vs " << ToString(expect[i]);
     EXPECT_EQ(env.candidates().n, n0);  // nothing admitted
-    for (int32_t i = 0; i < n0; ++i)
-      EXPECT_TRUE(feasible(env.candidates().placement(i)));
+    for (int32_t i = 0; i < n0; ++i) EXPECT_TRUE(feasible(env.candidates().placement(i)));
     ASSERT_TRUE(env.ApplyDecision(0).ok());
   }
   EXPECT_GT(unstable, 10);  // the pile offered real unstable positions

@@ -117,7 +117,8 @@ TEST_P(EnvBatchSettings, EveryFinishedEpisodeReplaysAloneIdentically) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Presets, EnvBatchSettings,
-                         ::testing::Values("pct-s1", "pct-s2", "pct-c1", "zhao-cut2", "seed-c2", "seed-e1"),
+                         ::testing::Values("pct-s1", "pct-s2", "pct-c1", "zhao-cut2", "seed-c2",
+                                           "seed-e1"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n) c = c == '-' ? '_' : c;
