@@ -18,27 +18,6 @@ CandidateSet::CandidateSet(int32_t cap) : capacity(cap) {
 
 namespace {
 
-struct Orientations {
-  int count = 0;
-  Size3 size[6];
-  int8_t id[6];
-};
-
-// The distinct oriented sizes of an item (a cube has one).
-Orientations DistinctOrientations(const Size3& s, int orientation_count) {
-  Orientations o;
-  for (int k = 0; k < orientation_count; ++k) {
-    const Size3 v = Orient(s, k);
-    bool dup = false;
-    for (int j = 0; j < o.count; ++j) dup |= o.size[j] == v;
-    if (dup) continue;
-    o.size[o.count] = v;
-    o.id[o.count] = static_cast<int8_t>(k);
-    ++o.count;
-  }
-  return o;
-}
-
 // Streams anchors through dedup, drop, containment, stability and the reservoir.
 class CandidateSink {
  public:

@@ -69,6 +69,27 @@ inline Size3 Orient(const Size3& s, int orientation) {
   }
 }
 
+// The distinct oriented sizes of an item among the first `orientation_count` orientations, in
+// orientation-id order (a cube has one), each with the first id that gives it.
+struct Orientations {
+  int count = 0;
+  Size3 size[6];
+  int8_t id[6];
+};
+inline Orientations DistinctOrientations(const Size3& s, int orientation_count) {
+  Orientations o;
+  for (int k = 0; k < orientation_count; ++k) {
+    const Size3 v = Orient(s, k);
+    bool dup = false;
+    for (int j = 0; j < o.count; ++j) dup |= o.size[j] == v;
+    if (dup) continue;
+    o.size[o.count] = v;
+    o.id[o.count] = static_cast<int8_t>(k);
+    ++o.count;
+  }
+  return o;
+}
+
 // True when `placed` is the item `s` in one of the first `orientation_count` orientations.
 inline bool IsAllowedOrientation(const Size3& s, const Size3& placed, int orientation_count) {
   for (int o = 0; o < orientation_count; ++o)

@@ -62,23 +62,6 @@ class BestFitEpPolicy final : public Policy {
 // ---------------------------------------------------------------------------------------------
 // Policies that search their own positions.
 
-struct Orientations {
-  int count = 0;
-  Size3 size[6];
-};
-
-// The distinct oriented sizes of an item in orientation-id order (a cube has one).
-Orientations DistinctOrientations(const Size3& s, int orientation_count) {
-  Orientations o;
-  for (int k = 0; k < orientation_count; ++k) {
-    const Size3 v = Orient(s, k);
-    bool dup = false;
-    for (int j = 0; j < o.count; ++j) dup |= o.size[j] == v;
-    if (!dup) o.size[o.count++] = v;
-  }
-  return o;
-}
-
 // Lexicographic key, smaller is better; every generator puts its generation order last so that
 // keys are unique and the choice is deterministic.
 using Key = std::array<int64_t, 5>;

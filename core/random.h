@@ -15,6 +15,22 @@ inline uint64_t SplitMix64(uint64_t& state) {
   return z ^ (z >> 31);
 }
 
+// The seed of one episode. Two rules, each pinned by what already depends on its values:
+// - EpisodeSeed: episode `episode_id` of a batch run (rollout::EnvBatch: training rollouts and
+//   validation; the batch policies); replay files record the run seed and `packtree replay
+//   verify` rebuilds every episode from it.
+// - TestEpisodeSeed: sequence k of a test set (`packtree eval` and the trainer's closing test
+//   table, so every figure in docs/results.md); it seeds that episode's candidate interception.
+// Changing either changes recorded results (replay files, the published tables), so both stay;
+// every caller uses one of these two, never its own formula.
+inline uint64_t EpisodeSeed(uint64_t seed, int64_t episode_id) {
+  uint64_t s = seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(episode_id);
+  return SplitMix64(s);
+}
+inline uint64_t TestEpisodeSeed(uint64_t seed, int64_t k) {
+  return seed * 1000003ull + static_cast<uint64_t>(k);
+}
+
 class Rng {
  public:
   Rng() : Rng(0, 0) {}

@@ -6,9 +6,9 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 packtree_add_library(kernels
   SOURCES
     kernel_path.cc
-    random.cc
     parameter_store.cc
     internal/matmul.cc
+    internal/tile_gemm.cc
     linear.cc
     segments.cc
     sw_gan.cc

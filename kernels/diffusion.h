@@ -18,10 +18,10 @@
 #include <string>
 #include <vector>
 
+#include "core/random.h"
 #include "core/status.h"
 #include "kernels/linear.h"
 #include "kernels/parameter_store.h"
-#include "kernels/random.h"
 
 namespace packtree::kernels {
 

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "core/random.h"
 #include "kernels/parameter_store.h"
-#include "kernels/random.h"
 
 namespace packtree::kernels {
 

@@ -43,7 +43,7 @@ int ParameterStore<T>::Find(const std::string& name) const {
 template <typename T>
 void InitUniform(const ParamSlice& s, T low, T high, Rng& rng, T* params) {
   T* p = params + s.offset;
-  for (int i = 0; i < s.size(); ++i) p[i] = low + (high - low) * static_cast<T>(rng.Uniform());
+  for (int i = 0; i < s.size(); ++i) p[i] = low + (high - low) * static_cast<T>(rng.NextDouble());
 }
 
 template <typename T>

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/random.h"
+#include "core/random.h"
 
 namespace packtree::kernels {
 

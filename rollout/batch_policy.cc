@@ -11,7 +11,7 @@ namespace packtree::rollout {
 Status RandomBatchPolicy::Act(const EnvBatch& batch, int32_t* actions) {
   for (int32_t b = 0; b < batch.size(); ++b) {
     const Environment& env = batch.env(b);
-    Rng rng(seed_ + static_cast<uint64_t>(batch.episode_id(b)), env.item_index());
+    Rng rng(EpisodeSeed(seed_, batch.episode_id(b)), env.item_index());
     actions[b] = static_cast<int32_t>(rng.Below(static_cast<uint64_t>(env.candidates().n)));
   }
   return Status::Ok();
@@ -30,24 +30,24 @@ std::string CorePolicyAdapter::name() const { return impl_->prototype->name(); }
 
 Status CorePolicyAdapter::Act(const EnvBatch& batch, int32_t* actions) {
   std::vector<Status> status(batch.size());
-  tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, batch.size(), 16), [&](const tbb::blocked_range<int32_t>& r) {
-        auto& policy = impl_->clones.local();
-        if (!policy) policy = impl_->prototype->Clone();
-        for (int32_t b = r.begin(); b < r.end(); ++b) {
-          const Environment& env = batch.env(b);
-          Rng rng(impl_->seed + static_cast<uint64_t>(batch.episode_id(b)), env.item_index());
-          const Decision d = policy->Decide(env, rng);
-          actions[b] = d.candidate;
-          if (d.candidate >= 0) continue;
-          const CandidateSet& c = env.candidates();
-          for (int32_t i = 0; i < c.n && actions[b] < 0; ++i)
-            if (c.placement(i) == d.placement) actions[b] = i;
-          if (actions[b] < 0)
-            status[b] = InvalidArgument("policy " + policy->name() +
-                                        " chose a placement outside the candidates");
-        }
-      });
+  tbb::parallel_for(tbb::blocked_range<int32_t>(0, batch.size(), 16),
+                    [&](const tbb::blocked_range<int32_t>& r) {
+                      auto& policy = impl_->clones.local();
+                      if (!policy) policy = impl_->prototype->Clone();
+                      for (int32_t b = r.begin(); b < r.end(); ++b) {
+                        const Environment& env = batch.env(b);
+                        Rng rng(EpisodeSeed(impl_->seed, batch.episode_id(b)), env.item_index());
+                        const Decision d = policy->Decide(env, rng);
+                        actions[b] = d.candidate;
+                        if (d.candidate >= 0) continue;
+                        const CandidateSet& c = env.candidates();
+                        for (int32_t i = 0; i < c.n && actions[b] < 0; ++i)
+                          if (c.placement(i) == d.placement) actions[b] = i;
+                        if (actions[b] < 0)
+                          status[b] = InvalidArgument("policy " + policy->name() +
+                                                      " chose a placement outside the candidates");
+                      }
+                    });
   for (const Status& s : status)
     if (!s.ok()) return s;
   return Status::Ok();

@@ -21,8 +21,8 @@ class BatchPolicy {
   virtual Status Act(const EnvBatch& batch, int32_t* actions) = 0;
 };
 
-// Uniform over each slot's candidates, drawn from Rng(seed + episode id, step): the choice depends
-// only on the episode and the step, never on threads or slot order.
+// Uniform over each slot's candidates, drawn from Rng(EpisodeSeed(seed, episode id), step): the
+// choice depends only on the episode and the step, never on threads or slot order.
 class RandomBatchPolicy final : public BatchPolicy {
  public:
   explicit RandomBatchPolicy(uint64_t seed) : seed_(seed) {}

@@ -11,11 +11,6 @@
 
 namespace packtree::rollout {
 
-uint64_t EpisodeSeed(uint64_t seed, int64_t episode_id) {
-  uint64_t s = seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(episode_id);
-  return SplitMix64(s);
-}
-
 EnvBatch::EnvBatch(const Setting& setting, const EnvBatchOptions& options)
     : setting_(setting), options_(options) {
   PACKTREE_CHECK(options_.batch_size > 0);

@@ -45,9 +45,6 @@ struct EpisodeStats {
   double episode_return = 0.0;
 };
 
-// The interception seed of episode `episode_id` of a run seeded `seed`.
-uint64_t EpisodeSeed(uint64_t seed, int64_t episode_id);
-
 struct EnvBatchOptions {
   int32_t batch_size = 64;
   uint64_t seed = 1;

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/item_source.h"
-#include "kernels/random.h"
+#include "core/random.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
 #include "tools/cli_common.h"
@@ -201,7 +201,7 @@ int RunBenchPolicy(const BenchPolicyOptions& o) {
   // Backward inputs: a fixed gradient on every log-probability and value.
   std::vector<float> dlogp(s->capacity.max_candidates * static_cast<size_t>(per), 0.01f),
       dvalues(per, 0.5f);
-  kernels::Rng init(1);
+  Rng init(1);
   models[0]->net().Init(init, models[0]->store().data());
   const float* params = models[0]->store().data();
   using Clock = std::chrono::steady_clock;

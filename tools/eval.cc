@@ -69,8 +69,8 @@ static StatusOr<std::string> ApplyDensityChoice(const EvalOptions& o, const Sett
                             : std::string();
   }
   if (file_has_density && constant)
-    return o.sequences + " has a density column: using the file's densities, not " +
-           setting.name + "'s constant " + value + " (--density setting uses the setting's)";
+    return o.sequences + " has a density column: using the file's densities, not " + setting.name +
+           "'s constant " + value + " (--density setting uses the setting's)";
   if (!file_has_density && !constant)
     return o.sequences + " has no density column: every item has density 1 (" + setting.name +
            " draws densities U(0,1] for generated sequences)";
@@ -135,9 +135,9 @@ int RunEval(const EvalOptions& o) {
   tbb::parallel_for(int64_t{0}, n, [&](int64_t k) {
     auto& w = workers.local();
     if (!w) w.reset(new Worker{Environment(setting), prototype->Clone()});
-    StatusOr<EpisodeResult> r = RunEpisode(w->env, *w->policy, seqs.sequences[k],
-                                           o.seed * 1000003ull + static_cast<uint64_t>(k),
-                                           !o.dump.empty(), o.end_on_fallback);
+    StatusOr<EpisodeResult> r =
+        RunEpisode(w->env, *w->policy, seqs.sequences[k], TestEpisodeSeed(o.seed, k),
+                   !o.dump.empty(), o.end_on_fallback);
     if (r.ok())
       results[k] = std::move(r).value();
     else

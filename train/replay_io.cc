@@ -860,7 +860,8 @@ StatusOr<Setting> SettingFromConfigJson(const std::string& config_json) {
   std::vector<std::string> overrides;
   if (config.contains("overrides")) {
     const nlohmann::json& list = config["overrides"];
-    if (!list.is_array()) return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
+    if (!list.is_array())
+      return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
     for (const auto& o : list) {
       if (!o.is_string())
         return InvalidArgument("config JSON field \"overrides\" is not a list of strings");
@@ -941,7 +942,7 @@ StatusOr<ReplayVerification> VerifyReplay(const ReplayData& d) {
     }
     ItemSequence items;
     for (int64_t t : ts) items.push_back(d.item[t]);
-    Status reset = env.Reset(items, rollout::EpisodeSeed(seed, e));
+    Status reset = env.Reset(items, EpisodeSeed(seed, e));
     if (!reset.ok()) return fail(e, 0, "cannot start the episode: " + reset.message());
     for (size_t k = 0; k < ts.size(); ++k) {
       const int64_t t = ts[k];

@@ -18,9 +18,9 @@
 
 #include "core/formats.h"
 #include "core/heuristics.h"
+#include "core/random.h"
 #include "kernels/losses.h"
 #include "kernels/optimizer.h"
-#include "kernels/random.h"
 #include "rollout/env_batch.h"
 #include "train/checkpoint.h"
 #include "train/network.h"
@@ -93,10 +93,15 @@ int32_t ArgMax(const float* v, int32_t n) {
   return static_cast<int32_t>(std::max_element(v, v + n) - v);
 }
 
+// Streams of the run seed: the trainer's own generator (minibatch shuffles, sampled actions) and
+// the parameter initialisation.
+constexpr uint64_t kTrainerStream = 0x7a11;
+constexpr uint64_t kInitStream = 0x1417;
+
 class Trainer {
  public:
   Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o)
-      : config_(c), setting_(s), options_(o), rng_(c.seed, 0x7a11) {}
+      : config_(c), setting_(s), options_(o), rng_(c.seed, kTrainerStream) {}
 
   StatusOr<TrainResult> Run();
 
@@ -188,7 +193,7 @@ Status Trainer::Setup() {
   const int32_t max_chunks = (max_minibatch + kGradChunk - 1) / kGradChunk;
   chunk_grads_.resize(max_chunks);
   chunk_stats_.resize(max_chunks);
-  kernels::Rng init_rng(config_.seed);
+  Rng init_rng(config_.seed, kInitStream);
   act_model_->net().Init(init_rng, act_model_->store().data());
   kernels::AdamConfig ac;
   ac.learning_rate = config_.learning_rate;

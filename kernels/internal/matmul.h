@@ -30,6 +30,14 @@ template <typename T>
 bool TileGemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda, const T* b,
               int ldb, T* c, int ldc, bool accumulate);
 
+// Largest matrix the fast paths copy for a transposed operand (64 KiB), and the calling thread's
+// scratch block of that size (tile_gemm.cc; allocated on the thread's first use, its content is
+// undefined between calls).
+template <typename T>
+constexpr int kMaxCopiedMatrix = 64 * 1024 / sizeof(T);
+template <typename T>
+T* ThreadScratchMatrix();
+
 // Contiguous shorthands.
 // c (m x n) = a (m x k) * b (k x n)
 template <typename T>

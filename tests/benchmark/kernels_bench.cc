@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "core/random.h"
 #include "kernels/attention.h"
 #include "kernels/diffusion.h"
 #include "kernels/linear.h"
@@ -20,7 +21,6 @@
 #include "kernels/optimizer.h"
 #include "kernels/parameter_store.h"
 #include "kernels/policy.h"
-#include "kernels/random.h"
 #include "kernels/sw_gan.h"
 #include "tests/kernels/synthetic_batch.h"
 
@@ -149,8 +149,8 @@ void BM_MatMulBias(benchmark::State& state) {
   const int rows = 64 * kNodes, in = static_cast<int>(state.range(0)), out = 64;
   Rng rng(4);
   std::vector<float> x(rows * in), w(in * out), b(out), y(rows * out);
-  for (auto& v : x) v = static_cast<float>(rng.Uniform());
-  for (auto& v : w) v = static_cast<float>(rng.Uniform());
+  for (auto& v : x) v = static_cast<float>(rng.NextDouble());
+  for (auto& v : w) v = static_cast<float>(rng.NextDouble());
   for (auto _ : state) {
     MatMulBias(rows, in, out, x.data(), w.data(), b.data(), y.data());
     benchmark::DoNotOptimize(y.data());
@@ -166,9 +166,9 @@ void BM_LinearBackward(benchmark::State& state) {
   Rng rng(4);
   std::vector<float> x(rows * in), w(in * out), dy(rows * out), dx(rows * in), dw(in * out),
       db(out);
-  for (auto& v : x) v = static_cast<float>(rng.Uniform());
-  for (auto& v : w) v = static_cast<float>(rng.Uniform());
-  for (auto& v : dy) v = static_cast<float>(rng.Uniform());
+  for (auto& v : x) v = static_cast<float>(rng.NextDouble());
+  for (auto& v : w) v = static_cast<float>(rng.NextDouble());
+  for (auto& v : dy) v = static_cast<float>(rng.NextDouble());
   for (auto _ : state) {
     LinearBackward(rows, in, out, x.data(), w.data(), dy.data(), dx.data(), dw.data(), db.data());
     benchmark::DoNotOptimize(dx.data());
@@ -191,7 +191,7 @@ void BM_SwGanForward(benchmark::State& state) {
   for (int b = 0; b <= batch; ++b) off[b] = b * kNodes;
   std::vector<float> h(c.max_rows * 64), p(c.max_rows * 3), out(c.max_rows * 64);
   for (auto& v : h) v = static_cast<float>(rng.Normal());
-  for (auto& v : p) v = static_cast<float>(10 * rng.Uniform());
+  for (auto& v : p) v = static_cast<float>(10 * rng.NextDouble());
   for (auto _ : state) {
     layer.Forward(store.data(), batch, off.data(), h.data(), p.data(), out.data(), false);
     benchmark::DoNotOptimize(out.data());

@@ -265,7 +265,7 @@ TEST(DenoiserTest, TrainingReducesTheNoiseLoss) {
   auto batch_loss = [&](bool train) {
     for (int r = 0; r < 128; ++r) {
       ctx[r] = r % 2;
-      t[r] = 1 + static_cast<int>(rng.Uniform() * 20);
+      t[r] = 1 + static_cast<int>(rng.NextDouble() * 20);
       for (int d = 0; d < 2; ++d) {
         x0[r * 2 + d] = goal[ctx[r] * 2 + d];
         noise[r * 2 + d] = static_cast<float>(rng.Normal());

@@ -141,7 +141,7 @@ TEST(PpoLossTest, FiniteDifferencesInLogProbs) {
   PointerCase pc;
   Rng rng(3);
   std::vector<double> logp(10);
-  for (int j = 0; j < 10; ++j) logp[j] = pc.mask[j] ? -0.5 - rng.Uniform() : -INFINITY;
+  for (int j = 0; j < 10; ++j) logp[j] = pc.mask[j] ? -0.5 - rng.NextDouble() : -INFINITY;
   logp[0] = -0.1;
   const int actions[3] = {0, 2, 3};
   // Ratios exp(logp[a] - old): state 0 inside the clip, state 1 above it, state 2 below.

@@ -126,7 +126,7 @@ struct BackwardJob {
     Rng rng(static_cast<uint64_t>(r * 1000 + i * 10 + o));
     auto fill = [&](std::vector<float>& v, size_t n) {
       v.resize(n);
-      for (auto& e : v) e = static_cast<float>(rng.Uniform() - 0.5);
+      for (auto& e : v) e = static_cast<float>(rng.NextDouble() - 0.5);
     };
     fill(x, static_cast<size_t>(rows) * in);
     fill(w, static_cast<size_t>(in) * out);

@@ -50,7 +50,7 @@ SwGanConfig Config(int in, int dh, int heads, double lambda, int max_rows, int m
 template <typename T>
 std::vector<T> Positions(size_t rows, Rng& rng) {
   std::vector<T> p(rows * 3);
-  for (auto& v : p) v = static_cast<T>(10.0 * rng.Uniform());
+  for (auto& v : p) v = static_cast<T>(10.0 * rng.NextDouble());
   return p;
 }
 

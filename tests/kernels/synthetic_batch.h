@@ -6,8 +6,8 @@
 
 #include <vector>
 
+#include "core/random.h"
 #include "kernels/policy.h"
-#include "kernels/random.h"
 
 namespace packtree::kernels::testing {
 
@@ -54,9 +54,9 @@ struct SyntheticBatch {
           }
           dst[k].push_back(row++);
           for (int f = 0; f < c.type_features[k]; ++f) {
-            features[k].push_back(static_cast<T>(rng.Uniform()));
+            features[k].push_back(static_cast<T>(rng.NextDouble()));
           }
-          for (int p = 0; p < 3; ++p) positions.push_back(static_cast<T>(10 * rng.Uniform()));
+          for (int p = 0; p < 3; ++p) positions.push_back(static_cast<T>(10 * rng.NextDouble()));
         }
       }
       node_offsets.push_back(row);

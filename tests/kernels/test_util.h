@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/random.h"
+#include "core/random.h"
 
 namespace packtree::kernels::testing {
 
@@ -27,7 +27,7 @@ inline const std::vector<int>& TailSizes() {
 template <typename T>
 std::vector<T> RandomVector(size_t n, Rng& rng, double scale = 1.0) {
   std::vector<T> v(n);
-  for (auto& x : v) x = static_cast<T>(scale * (2.0 * rng.Uniform() - 1.0));
+  for (auto& x : v) x = static_cast<T>(scale * (2.0 * rng.NextDouble() - 1.0));
   return v;
 }
 

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
@@ -431,7 +432,14 @@ TEST(ReplayIo, VerifyAcceptsAFaithfulFile) {
   EXPECT_TRUE(v->ok) << v->first_mismatch;
   EXPECT_EQ(v->transitions_checked, d->size());  // the config has the seed: partial ones too
   EXPECT_EQ(v->episodes_checked, static_cast<int64_t>(d->episodes.size()));
-  EXPECT_EQ(v->partial_episodes, 8);  // one running episode per slot
+  // The episodes still running at the end: those with transitions but no finished record (at
+  // most one per slot; a slot whose episode ended on the last step has none).
+  std::set<int64_t> running(d->episode_id.begin(), d->episode_id.end());
+  for (const auto& e : d->episodes) running.erase(e.episode_id);
+  ASSERT_GT(running.size(), 0u);  // the check below covers rebuilding partial episodes
+  ASSERT_LE(running.size(), 8u);
+  const int64_t num_running = static_cast<int64_t>(running.size());
+  EXPECT_EQ(v->partial_episodes, num_running);
   EXPECT_EQ(v->skipped_episodes, 0);
   // Without the run seed in the config, running episodes cannot be rebuilt: counted, not checked.
   ReplayData no_seed = *d;
@@ -439,7 +447,7 @@ TEST(ReplayIo, VerifyAcceptsAFaithfulFile) {
   v = VerifyReplay(no_seed);
   ASSERT_TRUE(v.ok()) << v.status().message();
   EXPECT_TRUE(v->ok);
-  EXPECT_EQ(v->skipped_episodes, 8);
+  EXPECT_EQ(v->skipped_episodes, num_running);
   EXPECT_EQ(v->partial_episodes, 0);
   EXPECT_EQ(v->episodes_checked, static_cast<int64_t>(d->episodes.size()));
   EXPECT_LT(v->transitions_checked, d->size());

@@ -40,8 +40,8 @@ TEST(SettingDefinition, ToJsonRecordsTheResolvedDefinitionAndFromJsonKeepsIt) {
 }
 
 TEST(SettingDefinition, OldConfigsOnRenamedPresetsMapToTheirNewNames) {
-  for (auto [old_name, new_name] : {std::pair<std::string, std::string>{"seed-e1", "seed-c1"},
-                                    {"seed-e2", "seed-c2"}}) {
+  for (auto [old_name, new_name] :
+       {std::pair<std::string, std::string>{"seed-e1", "seed-c1"}, {"seed-e2", "seed-c2"}}) {
     StatusOr<TrainConfig> c =
         TrainConfig::FromJson("{\"setting\": \"" + old_name + "\"}", "old.json");
     ASSERT_TRUE(c.ok());
@@ -80,8 +80,9 @@ TEST(SettingDefinition, TheRenamedCommittedPolicySaysSoOnTheNewSeedE1) {
   ASSERT_TRUE(ApplyOverride(e1, "capacity.max_candidates=50").ok());
   ASSERT_TRUE(LoadNetworkPolicy(path, e1, &notes).ok());
   EXPECT_TRUE(Contains(notes, "was trained on seed-c1 and is evaluated on seed-e1"));
-  EXPECT_TRUE(Contains(notes, "was trained on seed-e1 as defined before that name went to the "
-                              "seed paper's Table 1 environment"));
+  EXPECT_TRUE(Contains(notes,
+                       "was trained on seed-e1 as defined before that name went to the "
+                       "seed paper's Table 1 environment"));
   EXPECT_TRUE(Contains(notes, "sides 10..50 step 10"));
 
   // The same decisions as before the rename: the first 4 test sequences (eval --seed 1) at the
@@ -94,7 +95,7 @@ TEST(SettingDefinition, TheRenamedCommittedPolicySaysSoOnTheNewSeedE1) {
   std::vector<EpisodeResult> results;
   for (uint64_t k = 0; k < 4; ++k) {
     StatusOr<EpisodeResult> r =
-        RunEpisode(env, **q, *GenerateSequence(c1_100, 1, k), 1 * 1000003ull + k, false, false);
+        RunEpisode(env, **q, *GenerateSequence(c1_100, 1, k), TestEpisodeSeed(1, k), false, false);
     ASSERT_TRUE(r.ok()) << r.status().message();
     results.push_back(*r);
   }
@@ -109,7 +110,8 @@ TEST(SettingDefinition, AnOverrideAtEvaluationIsReported) {
   std::vector<std::string> notes;
   ASSERT_TRUE(LoadNetworkPolicy(path, s, &notes).ok());
   EXPECT_TRUE(Contains(notes, "stability pct-massflow")) << (notes.empty() ? "" : notes.front());
-  EXPECT_TRUE(Contains(notes, "it is evaluated on bin 10x10x10, 2 orientations, stability zhao-area"));
+  EXPECT_TRUE(
+      Contains(notes, "it is evaluated on bin 10x10x10, 2 orientations, stability zhao-area"));
 }
 
 }  // namespace
