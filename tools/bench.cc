@@ -1,8 +1,8 @@
 // `packtree bench env`: environment steps per second of EnvBatch with a random valid-candidate
 // policy, and memory per episode (accounted bytes and the measured resident-set growth).
-#include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -42,12 +42,10 @@ struct BenchEnvOptions {
   bool by_boxes = false;
 };
 
-int RunBenchEnv(const BenchEnvOptions& o) {
+int BenchEnvInArena(const BenchEnvOptions& o, int threads) {
   StatusOr<Setting> s = ResolveSetting(o.setting, o.overrides);
   if (!s.ok()) return Fail(s.status());
   if (o.batch <= 0) return Fail(InvalidArgument("--batch must be positive"));
-  const int threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   using Clock = std::chrono::steady_clock;
 
   if (o.by_boxes) {  // one environment, serial: mean step time against the number of placed boxes
@@ -155,12 +153,9 @@ struct BenchPolicyOptions {
 // or --encoder) on real mid-episode states; threads split the batch outside the kernels. With
 // --backward, training steps instead: forward keeping the activations, then backward of fixed
 // log-probability and value gradients into a per-thread gradient buffer (samples/s).
-int RunBenchPolicy(const BenchPolicyOptions& o) {
+int BenchPolicyInArena(const BenchPolicyOptions& o) {
   StatusOr<Setting> s = ResolveSetting(o.setting, {});
   if (!s.ok()) return Fail(s.status());
-  if (o.batch <= 0 || o.threads <= 0)
-    return Fail(InvalidArgument("--batch and --threads must be positive"));
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, o.threads);
   rollout::EnvBatchOptions eo;
   eo.batch_size = o.batch;
   rollout::EnvBatch batch(*s, eo);
@@ -240,6 +235,21 @@ int RunBenchPolicy(const BenchPolicyOptions& o) {
                 static_cast<double>(cands) / o.batch);
   }
   return 0;
+}
+
+// The benchmark bodies run inside a task_arena of the requested threads, as the trainer does,
+// not under a process-wide global_control.
+int RunBenchEnv(const BenchEnvOptions& o) {
+  const int threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
+  tbb::task_arena arena(threads);
+  return arena.execute([&] { return BenchEnvInArena(o, threads); });
+}
+
+int RunBenchPolicy(const BenchPolicyOptions& o) {
+  if (o.batch <= 0 || o.threads <= 0)
+    return Fail(InvalidArgument("--batch and --threads must be positive"));
+  tbb::task_arena arena(o.threads);
+  return arena.execute([&] { return BenchPolicyInArena(o); });
 }
 
 }  // namespace

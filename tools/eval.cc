@@ -1,7 +1,7 @@
 // `packtree eval` and `packtree dataset`.
 #include <oneapi/tbb/enumerable_thread_specific.h>
-#include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 
 #include <atomic>
 #include <chrono>
@@ -119,7 +119,8 @@ int RunEval(const EvalOptions& o) {
   }
 
   const int threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  // The episodes run in an arena of `threads` workers (no process-wide global_control).
+  tbb::task_arena arena(threads);
   struct Worker {
     Environment env;
     std::unique_ptr<Policy> policy;
@@ -132,21 +133,23 @@ int RunEval(const EvalOptions& o) {
   Progress progress("eval " + setting.name, n);
   std::mutex progress_mu;
   const auto t0 = std::chrono::steady_clock::now();
-  tbb::parallel_for(int64_t{0}, n, [&](int64_t k) {
-    auto& w = workers.local();
-    if (!w) w.reset(new Worker{Environment(setting), prototype->Clone()});
-    StatusOr<EpisodeResult> r =
-        RunEpisode(w->env, *w->policy, seqs.sequences[k], TestEpisodeSeed(o.seed, k),
-                   !o.dump.empty(), o.end_on_fallback);
-    if (r.ok())
-      results[k] = std::move(r).value();
-    else
-      errors[k] = r.status();
-    const int64_t done = ++finished;
-    if (progress_mu.try_lock()) {
-      progress.Update(done);
-      progress_mu.unlock();
-    }
+  arena.execute([&] {
+    tbb::parallel_for(int64_t{0}, n, [&](int64_t k) {
+      auto& w = workers.local();
+      if (!w) w.reset(new Worker{Environment(setting), prototype->Clone()});
+      StatusOr<EpisodeResult> r =
+          RunEpisode(w->env, *w->policy, seqs.sequences[k], TestEpisodeSeed(o.seed, k),
+                     !o.dump.empty(), o.end_on_fallback);
+      if (r.ok())
+        results[k] = std::move(r).value();
+      else
+        errors[k] = r.status();
+      const int64_t done = ++finished;
+      if (progress_mu.try_lock()) {
+        progress.Update(done);
+        progress_mu.unlock();
+      }
+    });
   });
   progress.Finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
