@@ -1,42 +1,11 @@
-// Heuristic policies. Each is `heuristic:NAME` in `packtree eval`; the scoring rules, candidate
-// sets, tie orders and sources are in docs/heuristics.md. All of them run under the Setting's
-// rules: a placement is feasible when it lies in the bin at its landing height and the setting's
-// stability rule accepts it. Heuristics that search their own positions (everything except random,
-// first-fit and bestfit-ep) return an explicit placement; they score every geometric candidate
-// first and test stability lazily, best first, so a decision costs one stability check per
-// rejected leader. When a heuristic's own search finds nothing while the environment still has
-// candidates (a scheme other than the documented one), it falls back to the environment's
-// candidates in first-fit order, so an episode always ends exactly when the environment says so.
-// Decisions outside the rule's own search are flagged Decision::fallback (RunEpisode's
-// end_on_fallback then ends the episode there, as the PCT repository's heuristic code does).
-//
-//   random           uniform over env.candidates() (run with scheme=fc: uniform over all feasible
-//                    grid placements, since the FC interception keeps a uniform subset).
-//   first-fit        the candidate with the lowest (z, x, y); ties keep the lowest candidate index.
-//   dbl              every grid position x orientation; minimize (z, x + y) (deepest-bottom-left).
-//   hm               every grid position x orientation; minimize (sum of the height map after
-//                    placing, x + y) (Wang and Hauser 2019).
-//   lsah             4 bottom corners of every EMS the item fits; minimize the surface area of the
-//                    bounding box of the pile after placing, then the tightest EMS fit (Hu 2017).
-//   lsah-ref         the PCT reference port of lsah: front-left corner of every fitting EMS, box
-//                    height = the new item's top instead of the pile's; a box equal to the whole
-//                    bin is outside the reference's search (flagged as a fallback).
-//   onlinebph-first  EMS in (z, y, x) order, front-left corner, first feasible orientation (the
-//                    PCT reference implementation of Ha et al. 2017).
-//   onlinebph        EMS in (z, y, x) order; in the first EMS that holds the item feasibly, the
-//                    orientation with the smallest margin between item and EMS faces (Ha 2017).
-//   macs             4 bottom corners of fitting EMS; maximize the sum over height levels of the
-//                    largest empty rectangle of accessible cells after placing (Hu et al. 2020).
-//   br               PCT reference port of the boundary rule: front-left corner of a fitting EMS,
-//                    maximize EMS volume + item types that fit it + 10 if all fit (Zhao 2021).
-//   br-paper         4 bottom corners of fitting EMS; maximize the same score summed over the
-//                    spare cuboids (the EMS set) left after placing.
-//   bestfit-ep       extreme-point candidates (scheme=ep required); the lowest point, then
-//                    smallest x + y, then x (Crainic et al. 2008).
-//   bmf              best match first: 4 bottom corners of fitting EMS; the smallest margin
-//                    between item and EMS faces, then (z, y, x).
-// Grid heuristics (dbl, hm, macs) need the height map and refuse bins with more than
-// kMaxHeightMapCells columns (the continuous 1000^3 settings).
+// Heuristic policies, each `heuristic:NAME` in `packtree eval` (the names: HeuristicNames()).
+// Contract: every heuristic runs under the Setting's rules (in the bin, at the landing height,
+// accepted by the stability rule); one that searches its own positions returns an explicit
+// placement; when its own search finds nothing while the environment still has candidates it
+// falls back to those in first-fit order and flags the decision Decision::fallback, so an
+// episode ends exactly when the environment has no candidate. The grid heuristics (dbl, hm,
+// macs) need the height map and refuse bins above kMaxHeightMapCells columns.
+// Each rule's candidates, score, tie order and source: docs/heuristics.md.
 #pragma once
 
 #include <cstdint>

@@ -1,24 +1,6 @@
-// Stability rules behind one interface. Each answers: may box `b`, already at its landing height,
-// be placed on the current state? Definitions (docs/stability.md):
-//   none          always.
-//   zhao-area     on the floor, or supported area (cells whose top is b.z) > 95%, or > 80% with
-//                 3 supported corner cells, or > 60% with all 4 corner cells supported.
-//   pct-massflow  on the floor, or the centre of mass strictly inside the convex hull of the
-//                 contact rectangles shrunk 10% toward the hull vertices' mean; the stack's load
-//                 is passed down (all to a supporter whose contact rectangle strictly contains the
-//                 centre, else lever rule for 2 supporters, least squares for more) and every
-//                 supporter whose load changes is re-checked the same way, down to the floor.
-//                 A stack whose mass cancels to within 1e-9 of the box's own mass (possible with
-//                 the reference's least-squares rows, which can pass negative loads) has no
-//                 centre of mass and is unstable. A loaded stack's centre is a floating-point
-//                 sum; a decision on it closer than 0.5e-9 x the bin's longest side (bin units)
-//                 is snapped onto the boundary: not strictly inside a contact rectangle or the
-//                 shrunk hull, and a zero least-squares row. (Its exact value is on the boundary
-//                 in practice: loads from above often arrive at the box's own centre line; one
-//                 unit in the last place must not pick the "whole stack to one supporter"
-//                 branch.) The new box's own centre is exact and tested exactly.
-//   com-hull      on the floor, or supported area > 50%, or the centre strictly inside the convex
-//                 hull of the contact rectangles (the new item only).
+// The stability rules (none, zhao-area, pct-massflow, com-hull) behind one interface: may box
+// `b`, already at its landing height, be placed on the current state? The definitions, the
+// pct-massflow load propagation and its boundary snapping: docs/stability.md.
 #pragma once
 
 #include "core/geometry.h"
