@@ -10,6 +10,9 @@ packtree_add_library(train
     replay_io.cc
     checkpoint.cc
     trainer.cc
+    trainer_rollout.cc
+    trainer_update.cc
+    trainer_state.cc
   DEPS packtree::rollout packtree::kernels packtree::core TBB::tbb nlohmann_json::nlohmann_json)
 target_link_libraries(packtree_train PRIVATE packtree_hdf5)
 # zlib's crc32 for the checkpoint checksums (zlib is already linked through HDF5).

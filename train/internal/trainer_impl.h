@@ -1,0 +1,120 @@
+// The trainer's class, shared by its units (train/trainer.h is the public interface):
+//   trainer.cc         set-up, the run loop inside the trainer's own task arena, Train()
+//   trainer_rollout.cc rollouts into the replay buffer, GAE advantages, greedy validation
+//   trainer_update.cc  the PPO / A2C update: fixed gradient chunks and their fixed-order sum
+//   trainer_state.cc   checkpoints (save, resume) and the training log
+#pragma once
+
+#include <oneapi/tbb/task_arena.h>
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/heuristics.h"
+#include "core/random.h"
+#include "kernels/losses.h"
+#include "kernels/optimizer.h"
+#include "rollout/env_batch.h"
+#include "train/network.h"
+#include "train/plot.h"
+#include "train/replay_buffer.h"
+#include "train/replay_io.h"
+#include "train/trainer.h"
+
+namespace packtree::train::internal {
+
+using Clock = std::chrono::steady_clock;
+
+// Transitions per gradient chunk. Each minibatch is cut at fixed positions into chunks of this
+// many transitions (the last may be shorter), chunk c holding minibatch positions [c * kGradChunk,
+// (c + 1) * kGradChunk); every chunk's gradient goes into its own buffer, and the buffers are
+// summed in a fixed pairwise tree over the chunk ids (ReduceChunks). Which thread computes a
+// chunk, and how many threads there are, therefore cannot change a bit of the result; chunks are
+// also the unit a distributed run would spread over ranks (fixed global chunk ids). A constant,
+// never derived from the thread count: 64 keeps two threads busy on a 128-transition minibatch
+// and each chunk's matrices large enough for the kernels (docs/training.md).
+constexpr int32_t kGradChunk = 64;
+
+// Streams of the run seed: the trainer's own generator (minibatch shuffles, sampled actions) and
+// the parameter initialisation.
+constexpr uint64_t kTrainerStream = 0x7a11;
+constexpr uint64_t kInitStream = 0x1417;
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
+
+class Trainer {
+ public:
+  Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o)
+      : config_(c), setting_(s), options_(o), rng_(c.seed, kTrainerStream) {}
+
+  StatusOr<TrainResult> Run();
+
+ private:
+  StatusOr<TrainResult> RunInArena();
+  Status Setup();
+  Status Rollout();
+  void ComputeAdvantages();
+  void Update();
+  // The loss gradient of minibatch positions [c0, c0 + k) of `batch` (total transitions) into
+  // chunk_grads_[chunk] (zeroed first), with its loss statistics, on lane `lane`'s model.
+  void ChunkGradient(int lane, int32_t chunk, const std::vector<int64_t>& batch, int32_t c0,
+                     int32_t k, double bc_coef, const kernels::PpoConfig& ppo);
+  StatusOr<double> Validate();
+  Status SaveTo(const std::string& path);
+  Status Resume(const std::string& path);
+  // On a resume: keeps the rows of `path` up to the resumed update (a run stopped after its last
+  // checkpoint logged rows that will be redone), rewrites the file with them, and rebuilds the
+  // curve and the last validation from them, so the log and the PNG cover the whole run.
+  Status RestoreLog(const std::string& path);
+  Status WriteLogRow();
+
+  TrainConfig config_;
+  Setting setting_;
+  TrainOptions options_;
+  Rng rng_;
+  int threads_ = 1;
+  // All parallel work of the run (rollout, gathers, gradients) runs in this arena, so the thread
+  // count is the trainer's own, not a process-wide limit.
+  std::unique_ptr<tbb::task_arena> arena_;
+  std::unique_ptr<rollout::EnvBatch> env_;
+  std::unique_ptr<ReplayBuffer> replay_;
+  std::unique_ptr<PolicyModel> act_model_;
+  // One lane per thread: a model (activations) and an observation buffer, each sized for one
+  // chunk. A lane computes chunks one after another; the chunk, not the lane, owns the result.
+  struct Lane {
+    std::unique_ptr<PolicyModel> model;
+    rollout::BatchObservation obs;
+    std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
+    std::vector<int32_t> act;
+  };
+  std::vector<Lane> lanes_;
+  struct ChunkStats {
+    double pl = 0, vl = 0, ent = 0, kl = 0;
+  };
+  std::vector<std::vector<float>> chunk_grads_;  // (chunks per minibatch) x num_params
+  std::vector<ChunkStats> chunk_stats_;
+  std::unique_ptr<kernels::Adam<float>> adam_;
+  std::unique_ptr<Policy> heuristic_;
+  std::unique_ptr<Workspace> heuristic_ws_;
+  std::vector<float> log_probs_, values_, chosen_log_probs_, last_values_;
+  std::vector<int32_t> actions_, heuristic_actions_;
+  std::vector<float> advantages_, returns_;
+  std::vector<std::vector<int32_t>> slot_actions_;  // actions of each slot's current episode
+  TrainProgress progress_;
+  std::vector<double> finished_utilization_;
+  int64_t episodes_ = 0;
+  Clock::time_point start_;
+  double elapsed_before_ = 0;  // wall seconds of the run before a resume
+  std::unique_ptr<std::FILE, FileCloser> log_;
+  std::unique_ptr<ReplayWriter> replay_writer_;
+  int64_t replay_persisted_ = 0;
+  std::vector<CurvePoint> curve_;
+};
+
+}  // namespace packtree::train::internal

@@ -1,0 +1,129 @@
+// The trainer's rollout side: one iteration of every slot into the replay buffer, GAE advantages
+// and returns, and the greedy validation on its fixed set.
+#include <algorithm>
+#include <cmath>
+
+#include "train/internal/trainer_impl.h"
+
+namespace packtree::train::internal {
+namespace {
+
+// Index of the candidate drawn from a log-softmax row (n >= 1) with a uniform u in [0, 1).
+int32_t SampleRow(const float* log_probs, int32_t n, double u) {
+  double acc = 0;
+  for (int32_t i = 0; i < n; ++i) {
+    acc += std::exp(static_cast<double>(log_probs[i]));
+    if (u < acc) return i;
+  }
+  return n - 1;
+}
+
+int32_t ArgMax(const float* v, int32_t n) {
+  return static_cast<int32_t>(std::max_element(v, v + n) - v);
+}
+
+}  // namespace
+
+Status Trainer::Rollout() {
+  const int32_t n = config_.num_envs;
+  const bool bc = heuristic_ && progress_.updates < config_.warm_updates;
+  replay_->Clear();
+  for (int32_t t = 0; t < config_.horizon; ++t) {
+    const rollout::BatchObservation& obs = env_->observation();
+    act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
+    for (int32_t b = 0; b < n; ++b) {
+      const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
+      actions_[b] = SampleRow(log_probs_.data() + c0, nc, rng_.NextDouble());
+      chosen_log_probs_[b] = log_probs_[c0 + actions_[b]];
+      heuristic_actions_[b] = -1;
+      if (bc) {
+        const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
+        Rng hr(config_.seed + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
+        const Decision d = heuristic_->Decide(env, hr);
+        int32_t a = d.candidate;
+        if (a < 0)
+          for (int32_t i = 0; i < nc && a < 0; ++i)
+            if (env.candidates().placement(i) == d.placement) a = i;
+        heuristic_actions_[b] = a;
+      }
+      slot_actions_[b].push_back(actions_[b]);
+    }
+    // The append runs inside the step's parallel loop (ReplayBuffer::AppendAndStep).
+    PACKTREE_RETURN_IF_ERROR(replay_
+                                 ->AppendAndStep(*env_, actions_.data(), values_.data(),
+                                                 chosen_log_probs_.data(),
+                                                 heuristic_actions_.data())
+                                 .status());
+    for (int32_t b = 0; b < n; ++b)
+      if (env_->dones()[b]) slot_actions_[b].clear();
+    for (const auto& f : env_->TakeFinished()) {
+      finished_utilization_.push_back(f.utilization);
+      replay_->AddEpisode(
+          {f.episode_id, config_.seed, f.utilization, f.num_packed, f.episode_return});
+      ++episodes_;
+    }
+  }
+  // Bootstrap values of the states after the horizon.
+  act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
+                      last_values_.data(), false);
+  progress_.env_steps += int64_t{n} * config_.horizon;
+  return Status::Ok();
+}
+
+void Trainer::ComputeAdvantages() {
+  const int32_t n = config_.num_envs, T = config_.horizon;
+  const auto& value = replay_->value();
+  const auto& reward = replay_->reward();
+  const auto& done = replay_->done();
+  const double g = config_.gamma, lam = config_.algorithm == "a2c" ? 1.0 : config_.gae_lambda;
+  for (int32_t b = 0; b < n; ++b) {
+    double next_value = last_values_[b], adv = 0;
+    for (int32_t t = T - 1; t >= 0; --t) {
+      const int64_t i = int64_t{t} * n + b;
+      const double nonterminal = done[i] ? 0.0 : 1.0;
+      const double delta = reward[i] + g * next_value * nonterminal - value[i];
+      adv = delta + g * lam * nonterminal * adv;
+      advantages_[i] = static_cast<float>(adv);
+      returns_[i] = static_cast<float>(adv + value[i]);
+      next_value = value[i];
+    }
+  }
+  // Normalise the advantages over the iteration.
+  const int64_t m = int64_t{n} * T;
+  double mean = 0, var = 0;
+  for (int64_t i = 0; i < m; ++i) mean += advantages_[i];
+  mean /= m;
+  for (int64_t i = 0; i < m; ++i) var += (advantages_[i] - mean) * (advantages_[i] - mean);
+  const double inv = 1.0 / (std::sqrt(var / m) + 1e-8);
+  for (int64_t i = 0; i < m; ++i)
+    advantages_[i] = static_cast<float>((advantages_[i] - mean) * inv);
+}
+
+StatusOr<double> Trainer::Validate() {
+  const int32_t v = config_.val_sequences;
+  rollout::EnvBatchOptions eo;
+  eo.batch_size = v;
+  eo.seed = config_.val_seed;
+  rollout::EnvBatch val(setting_, eo);
+  PACKTREE_RETURN_IF_ERROR(val.Reset());
+  std::vector<double> uti(v, -1.0);
+  int32_t remaining = v;
+  while (remaining > 0) {
+    const rollout::BatchObservation& obs = val.observation();
+    act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
+    for (int32_t b = 0; b < v; ++b)
+      actions_[b] = ArgMax(log_probs_.data() + obs.cand_offsets[b],
+                           obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
+    PACKTREE_RETURN_IF_ERROR(val.Step(actions_.data()));
+    for (const auto& f : val.TakeFinished())
+      if (f.episode_id < v && uti[f.episode_id] < 0) {
+        uti[f.episode_id] = f.utilization;
+        --remaining;
+      }
+  }
+  double mean = 0;
+  for (double u : uti) mean += u;
+  return mean / v;
+}
+
+}  // namespace packtree::train::internal

@@ -1,0 +1,114 @@
+// The trainer's persistent state: checkpoints (save and resume, docs/checkpoint_format.md) and the
+// CSV training log (restored on a resume).
+#include <fstream>
+
+#include "core/formats.h"
+#include "train/checkpoint.h"
+#include "train/internal/trainer_impl.h"
+
+namespace packtree::train::internal {
+
+Status Trainer::SaveTo(const std::string& path) {
+  Checkpoint c;
+  c.config_json = config_.ToJson();
+  c.param_names = act_model_->ParamNames();
+  c.param_rows = act_model_->ParamRows();
+  c.param_cols = act_model_->ParamCols();
+  const float* p = act_model_->store().data();
+  c.params.assign(p, p + act_model_->store().size());
+  c.adam_m = adam_->first_moment();
+  c.adam_v = adam_->second_moment();
+  c.adam_step = adam_->step();
+  c.env_steps = progress_.env_steps;
+  c.updates = progress_.updates;
+  c.episodes = episodes_;
+  c.best_validation = progress_.best_validation;
+  uint64_t s[4];
+  rng_.GetState(s);
+  c.rng_state.assign(s, s + 4);
+  // Slots: the episode count k of each and the actions of its current episode, so a resume
+  // rebuilds every in-flight episode exactly; then the wall time and its split.
+  const int32_t n = config_.num_envs;
+  for (int32_t b = 0; b < n; ++b) c.slot_episodes.push_back((env_->episode_id(b) - b) / n);
+  c.slot_actions = slot_actions_;
+  const auto ms = [](double seconds) { return static_cast<int64_t>(seconds * 1000.0); };
+  c.wall_ms = ms(progress_.wall_seconds);
+  c.rollout_ms = ms(progress_.rollout_seconds);
+  c.update_ms = ms(progress_.update_seconds);
+  c.validation_ms = ms(progress_.validation_seconds);
+  c.split_since_ms = ms(progress_.split_since_seconds);
+  return SaveCheckpoint(path, c);
+}
+
+Status Trainer::Resume(const std::string& path) {
+  PACKTREE_ASSIGN_OR_RETURN(Checkpoint c,
+                            LoadCheckpoint(path, act_model_->ParamNames(), act_model_->ParamRows(),
+                                           act_model_->ParamCols()));
+  std::copy(c.params.begin(), c.params.end(), act_model_->store().data());
+  if (c.adam_m.size() == adam_->first_moment().size()) {
+    adam_->first_moment() = c.adam_m;
+    adam_->second_moment() = c.adam_v;
+  }
+  adam_->set_step(c.adam_step);
+  progress_.env_steps = c.env_steps;
+  progress_.updates = c.updates;
+  progress_.best_validation = c.best_validation;
+  episodes_ = c.episodes;
+  if (c.rng_state.size() != 4) return DataLoss(path + ": generator state missing");
+  rng_.SetState(c.rng_state.data());
+  const int32_t n = config_.num_envs;
+  if (c.slot_episodes.empty())
+    return InvalidArgument(path + ": holds no rollout state (not written by packtree train)");
+  if (c.slot_episodes.size() != static_cast<size_t>(n))
+    return InvalidArgument(path + ": written with num_envs " +
+                           std::to_string(c.slot_episodes.size()) + ", the config asks for " +
+                           std::to_string(n));
+  slot_actions_ = c.slot_actions;
+  elapsed_before_ = c.wall_ms / 1000.0;
+  // A resume that is already past its budget runs no update; it reports the checkpoint's state.
+  progress_.wall_seconds = elapsed_before_;
+  progress_.steps_per_second = progress_.env_steps / std::max(1e-9, elapsed_before_);
+  progress_.rollout_seconds = c.rollout_ms / 1000.0;
+  progress_.update_seconds = c.update_ms / 1000.0;
+  progress_.validation_seconds = c.validation_ms / 1000.0;
+  progress_.split_since_seconds = c.split_since_ms / 1000.0;
+  return env_->Restore(c.slot_episodes, slot_actions_);
+}
+
+Status Trainer::RestoreLog(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Status::Ok();  // resumed into a new folder: the log starts here
+  std::string line, kept = std::string(kTrainLogHeader) + "\n";
+  std::getline(in, line);  // the header
+  int64_t row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (line.empty()) continue;
+    int64_t update = 0;
+    CurvePoint point;
+    if (!ParseCurveRow(line, &update, &point))
+      return InvalidArgument(path + ":" + std::to_string(row) +
+                             ": not a train_log.csv row (resume into another --out folder)");
+    if (update > progress_.updates) break;  // logged after the checkpoint: redone now
+    kept += line + "\n";
+    curve_.push_back(point);
+    progress_.train_utilization = point.train_utilization;
+    if (point.validation >= 0) progress_.validation = point.validation;
+  }
+  in.close();
+  return WriteFileAtomically(path, kept);  // a failure leaves the old log whole
+}
+
+Status Trainer::WriteLogRow() {
+  const TrainProgress& p = progress_;
+  std::FILE* log = log_.get();
+  std::fprintf(log, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n",
+               static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
+               p.wall_seconds, p.steps_per_second, p.train_utilization, p.validation,
+               p.best_validation, p.policy_loss, p.value_loss, p.entropy, p.approx_kl, p.bc_coef);
+  if (std::ferror(log) || std::fflush(log) != 0)
+    return IoError(options_.out_dir + "/train_log.csv: cannot write (disk full?)");
+  return Status::Ok();
+}
+
+}  // namespace packtree::train::internal
