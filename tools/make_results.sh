@@ -84,7 +84,10 @@ from every grid position; on PCT's own 10-unit grid that gives 38.2% (pct-s1, ma
 repository's figure), on the 100-unit grid the sliver-leaving positions are 100 times as many.
 Drawn from a candidate scheme instead it is 42.7% / 44.8% (`scheme=ev`), 43.9% / 46.8% (`cp`) and
 50.6% / 54.0% (EMS, the "ours" column), so no candidate set we have lands on the paper's figure;
-which random the paper ran is not said. (2) **macs** (ours 67.2% / 73.9% on 30 sequences, paper
+which random the paper ran is not said. Drawn from every tenth grid position (`scheme=fc --set
+fc_stride=10`) it is 38.2% / 15.4 items and 41.4% / 16.8 (exactly pct-s1's and pct-s2's random, as
+it must be), so the paper's 35.7% / 14.9 and 38.1% / 15.7 lie between the unit grid and the
+10-unit grid, 2.5 and 3.3 points below the latter. (2) **macs** (ours 67.2% / 73.9% on 30 sequences, paper
 57.7% / 50.8%): the PCT code's MACS scores only the levels below the item's landing height (the
 pct-s1 / pct-s2 paragraph above), which favours high placements and explains a lower figure,
 most of all with 6 orientations; we keep the rule as stated and did not port that scoring. (3) the
