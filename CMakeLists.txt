@@ -16,9 +16,11 @@ option(PACKTREE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PACKTREE_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang only)" OFF)
 option(PACKTREE_WERROR "Treat compiler warnings as errors (tools/test.sh turns it on)" OFF)
 # Parts (docs/architecture.md, "Build options"). core/ and kernels/ are always built; each part
-# finds its own dependencies, so a core + kernels build needs only Eigen.
+# finds its own dependencies, so a core + kernels build needs only Eigen (model/ adds HDF5).
 include(CMakeDependentOption)
-option(PACKTREE_BUILD_ROLLOUT "Build rollout/ (EnvBatch; needs oneTBB)" ON)
+option(PACKTREE_BUILD_MODEL "Build model/ (the network, NetworkPolicy, checkpoints; needs HDF5)" ON)
+cmake_dependent_option(PACKTREE_BUILD_ROLLOUT "Build rollout/ (EnvBatch; needs model, oneTBB)" ON
+                       "PACKTREE_BUILD_MODEL" OFF)
 cmake_dependent_option(PACKTREE_BUILD_TRAIN "Build train/ (needs rollout, HDF5, nlohmann-json)" ON
                        "PACKTREE_BUILD_ROLLOUT" OFF)
 cmake_dependent_option(PACKTREE_BUILD_TOOLS "Build the packtree command line (needs train, CLI11)"
@@ -75,6 +77,9 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(kernels)
+if(PACKTREE_BUILD_MODEL)
+  add_subdirectory(model)
+endif()
 if(PACKTREE_BUILD_ROLLOUT)
   add_subdirectory(rollout)
 endif()

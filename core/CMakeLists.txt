@@ -9,6 +9,7 @@ packtree_add_library(core
     formats.cc
     item_source.cc
     packing_state.cc
+    policy.cc
     random.cc
     setting.cc
     stability.cc

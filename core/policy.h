@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "core/candidates.h"
 #include "core/environment.h"
 #include "core/geometry.h"
 #include "core/random.h"
@@ -23,6 +24,14 @@ struct Decision {
   // PCT repository's heuristic code ends the episode there; RunEpisode does so on request.
   bool fallback = false;
 };
+
+// The candidate a Decision stands for in `candidates`: its index, or the first candidate whose
+// placement is the explicit one. NotFound naming `policy` and the placement when no candidate has
+// it (a heuristic that searched its own positions may choose a placement the scheme did not
+// generate); OutOfRange for an index beyond the candidates. The one mapping of a Decision to an
+// action index for the batch paths (rollout::CorePolicyAdapter, the trainer's warm-start labels).
+StatusOr<int32_t> CandidateIndex(const Decision& decision, const CandidateSet& candidates,
+                                 const std::string& policy);
 
 class Policy {
  public:

@@ -10,6 +10,9 @@ namespace packtree::kernels {
 namespace {
 
 std::vector<std::vector<int>> TypeDims(const PolicyConfig& c) {
+  PACKTREE_CHECK_MSG(!c.type_features.empty() &&
+                         *std::min_element(c.type_features.begin(), c.type_features.end()) > 0,
+                     "PolicyConfig: type_features must list a positive size per node type");
   std::vector<std::vector<int>> dims;
   for (int f : c.type_features) dims.push_back({f, c.embed_hidden, c.dim});
   return dims;

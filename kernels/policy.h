@@ -7,7 +7,8 @@
 //   kReference: the PCT reference encoder (attention.h): scaled dot-product attention with the
 //               output projection and a residual, then the residual feed-forward
 //               ("<name>.attn.*"); it ignores the node positions.
-// The denoiser (diffusion.h) is conditioned on the same hbar and kept as its own object.
+// The denoiser (diffusion.h) is conditioned on the same hbar and kept as its own object; the model
+// layer (model/policy_model.h) registers it in the same parameter store, after these tensors.
 //
 // Input is a packed ragged batch (segments.h): the valid nodes of state b are rows
 // [node_offsets[b], node_offsets[b+1]); each node type k provides its own feature rows and
@@ -32,8 +33,10 @@ enum class PolicyEncoder { kSwGan, kReference };
 
 struct PolicyConfig {
   PolicyEncoder encoder = PolicyEncoder::kSwGan;
-  // Features per node type: packed item, candidate placement, incoming item.
-  std::vector<int> type_features = {9, 8, 3};
+  // Features per node type (here: packed item, candidate placement, incoming item). No default:
+  // the sizes belong to the observation writer, and the model layer (model/model_spec.h) takes
+  // them from model/observation.h; an empty list is refused at construction.
+  std::vector<int> type_features;
   int embed_hidden = 64;
   int dim = 64;
   int ff_hidden = 128;

@@ -37,15 +37,10 @@ Status CorePolicyAdapter::Act(const EnvBatch& batch, int32_t* actions) {
         for (int32_t b = r.begin(); b < r.end(); ++b) {
           const Environment& env = batch.env(b);
           Rng rng(impl_->seed + static_cast<uint64_t>(batch.episode_id(b)), env.item_index());
-          const Decision d = policy->Decide(env, rng);
-          actions[b] = d.candidate;
-          if (d.candidate >= 0) continue;
-          const CandidateSet& c = env.candidates();
-          for (int32_t i = 0; i < c.n && actions[b] < 0; ++i)
-            if (c.placement(i) == d.placement) actions[b] = i;
-          if (actions[b] < 0)
-            status[b] = InvalidArgument("policy " + policy->name() +
-                                        " chose a placement outside the candidates");
+          StatusOr<int32_t> a =
+              CandidateIndex(policy->Decide(env, rng), env.candidates(), policy->name());
+          actions[b] = a.ok() ? *a : -1;
+          if (!a.ok()) status[b] = a.status();
         }
       });
   for (const Status& s : status)

@@ -38,7 +38,8 @@ EnvBatch::EnvBatch(const Setting& setting, const EnvBatchOptions& options)
   count_boxes_.assign(n, 0);
   count_cands_.assign(n, 0);
   arrived_done_.assign(n, 0);
-  AllocateObservation(n, setting_.capacity.max_items, setting_.capacity.max_candidates, &obs_);
+  model::AllocateObservation(n, setting_.capacity.max_items, setting_.capacity.max_candidates,
+                             &obs_);
 }
 
 EnvBatch::~EnvBatch() = default;
@@ -287,43 +288,17 @@ void EnvBatch::WriteObservations() {
     count_boxes_[b] = envs_[b]->num_packed();
     count_cands_[b] = envs_[b]->candidates().n;
   }
-  LayoutObservation(n, count_boxes_.data(), count_cands_.data(), &obs_);
+  model::LayoutObservation(n, count_boxes_.data(), count_cands_.data(), &obs_);
   if (options_.parallel) {
     tbb::parallel_for(tbb::blocked_range<int32_t>(0, n, options_.grain),
                       [&](const tbb::blocked_range<int32_t>& r) {
                         for (int32_t b = r.begin(); b < r.end(); ++b)
-                          WriteStateRows(setting_.bin, b, View(*envs_[b]), &obs_);
+                          model::WriteStateRows(setting_.bin, b, model::View(*envs_[b]), &obs_);
                       });
   } else {
-    for (int32_t b = 0; b < n; ++b) WriteStateRows(setting_.bin, b, View(*envs_[b]), &obs_);
+    for (int32_t b = 0; b < n; ++b)
+      model::WriteStateRows(setting_.bin, b, model::View(*envs_[b]), &obs_);
   }
-}
-
-StateView View(const Environment& env) {
-  const PackingState& st = env.state();
-  const CandidateSet& c = env.candidates();
-  StateView v;
-  v.num_boxes = st.num_boxes();
-  v.box_x = st.box_x();
-  v.box_y = st.box_y();
-  v.box_z = st.box_z();
-  v.box_l = st.box_l();
-  v.box_w = st.box_w();
-  v.box_h = st.box_h();
-  v.box_density = st.box_density();
-  v.num_candidates = c.n;
-  v.cand_x = c.x.data();
-  v.cand_y = c.y.data();
-  v.cand_z = c.z.data();
-  v.cand_l = c.l.data();
-  v.cand_w = c.w.data();
-  v.cand_h = c.h.data();
-  v.cand_orientation = c.orientation.data();
-  v.cand_source = c.source.data();
-  v.cand_support = c.support.data();
-  v.cand_gap = c.gap.data();
-  v.item = env.current_item();
-  return v;
 }
 
 int64_t EnvBatch::MemoryBytesPerEpisode() const {

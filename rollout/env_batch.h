@@ -34,7 +34,7 @@
 #include "core/environment.h"
 #include "core/setting.h"
 #include "core/status.h"
-#include "rollout/observation.h"
+#include "model/observation.h"
 
 namespace packtree::rollout {
 
@@ -130,7 +130,7 @@ class EnvBatch {
   // Of the last Step: reward (B) and done (B: the slot finished an episode and was reset).
   const float* rewards() const { return rewards_.data(); }
   const uint8_t* dones() const { return dones_.data(); }
-  const BatchObservation& observation() const { return obs_; }
+  const model::BatchObservation& observation() const { return obs_; }
   // The episodes finished since the last call, in (step, slot) order.
   std::vector<EpisodeStats> TakeFinished();
   int64_t total_steps() const { return total_steps_; }
@@ -163,15 +163,12 @@ class EnvBatch {
   std::vector<Status> status_;                          // (B)
   std::vector<EpisodeStats> finished_;                  // accumulated for TakeFinished
   std::vector<std::unique_ptr<Workspace>> workspaces_;  // one per thread slot of the arena
-  BatchObservation obs_;
+  model::BatchObservation obs_;
   std::vector<int32_t> count_boxes_, count_cands_;  // (B) scratch of WriteObservations
   std::vector<uint8_t> arrived_done_;               // (B) scratch of Arrive
   tbb::affinity_partitioner partitioner_;
   int64_t total_steps_ = 0;
 };
-
-// The raw state of an environment, for WriteStateRows.
-StateView View(const Environment& env);
 
 // Replays episode `episode_id` of a run seeded `seed` alone on a core Environment, choosing
 // actions[k] at step k; returns the placements.

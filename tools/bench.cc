@@ -13,12 +13,11 @@
 
 #include "core/item_source.h"
 #include "kernels/random.h"
+#include "model/policy_model.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
 #include "tools/cli_common.h"
 #include "tools/commands.h"
-#include "train/config.h"
-#include "train/network.h"
 
 namespace packtree::cli {
 
@@ -151,7 +150,7 @@ struct BenchPolicyOptions {
   bool json = false;
 };
 
-// Forward passes of the policy network (train/config.h defaults: 64 features, one SW-GAN layer,
+// Forward passes of the policy network (model::ModelConfig defaults: 64 features, one SW-GAN layer,
 // or --encoder) on real mid-episode states; threads split the batch outside the kernels. With
 // --backward, training steps instead: forward keeping the activations, then backward of fixed
 // log-probability and value gradients into a per-thread gradient buffer (samples/s).
@@ -171,28 +170,29 @@ int RunBenchPolicy(const BenchPolicyOptions& o) {
     (void)random.Act(batch, actions.data());
     if (Status st = batch.Step(actions.data()); !st.ok()) return Fail(st);
   }
-  train::TrainConfig config;
+  model::ModelConfig config;  // the defaults of packtree train, with --encoder
   config.encoder = o.encoder;
-  if (Status st = config.Validate(); !st.ok()) return Fail(st);
+  StatusOr<model::ModelSpec> spec = model::ModelSpec::FromConfig(config);
+  if (!spec.ok()) return Fail(spec.status());
   const int parts = std::min<int>(o.threads, o.batch);
   const int32_t per = (o.batch + parts - 1) / parts;
-  std::vector<std::unique_ptr<train::PolicyModel>> models;
-  std::vector<rollout::BatchObservation> obs(parts);
+  std::vector<std::unique_ptr<model::PolicyModel>> models;
+  std::vector<model::BatchObservation> obs(parts);
   std::vector<std::vector<float>> log_probs(parts), values(parts);
   int64_t nodes = 0, cands = 0;
   for (int p = 0; p < parts; ++p) {
     const int32_t b0 = p * per, n = std::max(0, std::min(per, o.batch - b0));
-    models.push_back(std::make_unique<train::PolicyModel>(config, *s, std::max(n, 1), o.backward));
-    rollout::AllocateObservation(std::max(n, 1), s->capacity.max_items, s->capacity.max_candidates,
-                                 &obs[p]);
+    models.push_back(std::make_unique<model::PolicyModel>(*spec, *s, std::max(n, 1), o.backward));
+    model::AllocateObservation(std::max(n, 1), s->capacity.max_items, s->capacity.max_candidates,
+                               &obs[p]);
     std::vector<int32_t> nb(n), nc(n);
     for (int32_t i = 0; i < n; ++i) {
       nb[i] = batch.env(b0 + i).num_packed();
       nc[i] = batch.env(b0 + i).candidates().n;
     }
-    rollout::LayoutObservation(n, nb.data(), nc.data(), &obs[p]);
+    model::LayoutObservation(n, nb.data(), nc.data(), &obs[p]);
     for (int32_t i = 0; i < n; ++i)
-      rollout::WriteStateRows(s->bin, i, rollout::View(batch.env(b0 + i)), &obs[p]);
+      model::WriteStateRows(s->bin, i, model::View(batch.env(b0 + i)), &obs[p]);
     nodes += obs[p].num_nodes;
     cands += obs[p].num_candidates;
     log_probs[p].resize(std::max(obs[p].num_candidates, 1));
@@ -202,7 +202,7 @@ int RunBenchPolicy(const BenchPolicyOptions& o) {
   std::vector<float> dlogp(s->capacity.max_candidates * static_cast<size_t>(per), 0.01f),
       dvalues(per, 0.5f);
   kernels::Rng init(1);
-  models[0]->net().Init(init, models[0]->store().data());
+  models[0]->Init(init, models[0]->store().data());
   const float* params = models[0]->store().data();
   using Clock = std::chrono::steady_clock;
   int64_t decisions = 0;

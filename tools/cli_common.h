@@ -20,7 +20,7 @@ int Fail(const Status& status);
 // (core/setting.h), found from this namespace unqualified.
 
 // "heuristic:NAME" or a checkpoint FILE.h5; `notes` (optional) receives the checkpoint's
-// differences from `setting` (train::LoadNetworkPolicy).
+// differences from `setting` (model::LoadNetworkPolicy).
 StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
                                              std::vector<std::string>* notes = nullptr);
 

@@ -3,8 +3,8 @@
 #include <cstdio>
 
 #include "core/heuristics.h"
+#include "model/network_policy.h"
 #include "tools/cli_common.h"
-#include "train/network.h"
 
 namespace packtree::cli {
 
@@ -18,7 +18,7 @@ StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Sett
   const std::string prefix = "heuristic:";
   if (spec.rfind(prefix, 0) == 0) return MakeHeuristic(spec.substr(prefix.size()), setting);
   if (spec.size() > 3 && spec.substr(spec.size() - 3) == ".h5")
-    return train::LoadNetworkPolicy(spec, setting, notes);
+    return model::LoadNetworkPolicy(spec, setting, notes);
   return InvalidArgument("policy '" + spec + "' must be heuristic:NAME or a checkpoint FILE.h5");
 }
 

@@ -1,12 +1,11 @@
 #include "train/config.h"
 
-#include <cmath>
 #include <fstream>
-#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
-#include <stdexcept>
 #include <type_traits>
+
+#include "model/internal/config_json.h"
 
 namespace packtree::train {
 
@@ -14,12 +13,10 @@ namespace {
 
 using nlohmann::json;
 
-// One table drives JSON in, JSON out and key=value overrides.
+// One table drives JSON in, JSON out and key=value overrides; the model's keys come first.
 template <typename F>
 void ForEachField(TrainConfig& c, F f) {
-  f("setting", c.setting);
-  f("overrides", c.setting_overrides);
-  f("setting_definition", c.setting_definition);
+  model::ForEachModelConfigField(c, f);
   f("seed", c.seed);
   f("steps", c.steps);
   f("minutes", c.minutes);
@@ -39,12 +36,6 @@ void ForEachField(TrainConfig& c, F f) {
   f("entropy_coef", c.entropy_coef);
   f("value_coef", c.value_coef);
   f("max_grad_norm", c.max_grad_norm);
-  f("encoder", c.encoder);
-  f("lambda", c.lambda);
-  f("dim", c.dim);
-  f("embed_hidden", c.embed_hidden);
-  f("ff_hidden", c.ff_hidden);
-  f("value_hidden", c.value_hidden);
   f("warm_heuristic", c.warm_heuristic);
   f("warm_updates", c.warm_updates);
   f("bc_coef", c.bc_coef);
@@ -58,36 +49,7 @@ void ForEachField(TrainConfig& c, F f) {
   f("threads", c.threads);
 }
 
-// Converts `v` to the field's type; false when an integer field's value is out of its range (or
-// not integral). nlohmann converts a double to an integer with a plain cast (undefined when out
-// of range) and a signed to an unsigned one by wrapping, so integers are checked here first.
-// Throws on a wrong type (std::invalid_argument or json::exception).
-template <typename T>
-bool FromJsonValue(const json& v, T& out) {
-  if constexpr (std::is_integral_v<T>) {
-    bool fits = false;
-    if (v.is_number_unsigned()) {
-      fits = v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max());
-    } else if (v.is_number_integer()) {  // negative (non-negative ones are unsigned above)
-      if constexpr (std::is_signed_v<T>)
-        fits = v.get<int64_t>() >= std::numeric_limits<T>::min() &&
-               v.get<int64_t>() <= std::numeric_limits<T>::max();
-    } else if (v.is_number_float()) {  // 2e6 is accepted for 2000000
-      const double d = v.get<double>();
-      fits = std::isfinite(d) && d == std::floor(d) &&
-             d >= static_cast<double>(std::numeric_limits<T>::min()) &&
-             d < std::ldexp(1.0, std::numeric_limits<T>::digits);
-    } else {
-      // nlohmann would convert a boolean to 0 / 1; an integer field takes numbers only.
-      throw std::invalid_argument("not a number");
-    }
-    if (!fits) return false;
-    out = v.is_number_float() ? static_cast<T>(v.get<double>()) : v.get<T>();
-  } else {
-    out = v.get<T>();
-  }
-  return true;
-}
+using model::internal::FromJsonValue;
 
 template <typename T>
 Status ParseValue(const std::string& key, const std::string& text, T& out) {
@@ -144,10 +106,7 @@ Status TrainConfig::Validate() const {
   if (gamma < 0 || gamma > 1) return bad("gamma", "must be in [0, 1]");
   if (gae_lambda < 0 || gae_lambda > 1) return bad("gae_lambda", "must be in [0, 1]");
   if (algorithm != "ppo" && algorithm != "a2c") return bad("algorithm", "must be ppo or a2c");
-  if (encoder != "sw-gan" && encoder != "gat" && encoder != "reference")
-    return bad("encoder", "must be sw-gan, gat or reference");
-  if (dim <= 0 || embed_hidden <= 0 || ff_hidden <= 0 || value_hidden <= 0)
-    return bad("dim", "network sizes must be positive");
+  PACKTREE_RETURN_IF_ERROR(model::ModelSpec::FromConfig(*this).status());
   if (val_sequences <= 0) return bad("val_sequences", "must be positive");
   if (val_every <= 0) return bad("val_every", "must be positive");
   if (checkpoint_every <= 0) return bad("checkpoint_every", "must be positive");
@@ -184,40 +143,9 @@ std::string TrainConfig::ToJson() const {
 }
 
 StatusOr<TrainConfig> TrainConfig::FromJson(const std::string& text, const std::string& origin) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return InvalidArgument(origin + ": invalid JSON at byte " + std::to_string(e.byte));
-  } catch (const json::exception& e) {  // e.g. out_of_range 406: a number too large for a double
-    return InvalidArgument(origin + ": invalid JSON (" + e.what() + ")");
-  }
-  if (!j.is_object()) return InvalidArgument(origin + ": the config must be a JSON object");
   TrainConfig c;
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    bool found = false;
-    Status st;
-    ForEachField(c, [&](const char* name, auto& field) {
-      if (found || it.key() != name) return;
-      found = true;
-      try {
-        if (!FromJsonValue(it.value(), field)) {
-          st = InvalidArgument(origin + ": field '" + it.key() + "' is out of range (" +
-                               it.value().dump() + ")");
-          return;
-        }
-      } catch (const std::exception&) {
-        st = InvalidArgument(origin + ": field '" + it.key() + "' has the wrong type");
-      }
-    });
-    if (!found) return InvalidArgument(origin + ": unknown field '" + it.key() + "'");
-    if (!st.ok()) return st;
-  }
-  // Configs written before setting_definition existed, on the presets renamed since.
-  if (c.setting_definition.empty() && !RenamedPreset(c.setting).empty()) {
-    c.setting_renamed_from = c.setting;
-    c.setting = RenamedPreset(c.setting);
-  }
+  PACKTREE_RETURN_IF_ERROR(model::internal::ParseConfigJson(
+      text, origin, /*skip_unknown=*/false, &c, [&c](auto&& visit) { ForEachField(c, visit); }));
   return c;
 }
 
@@ -229,8 +157,10 @@ StatusOr<TrainConfig> TrainConfig::FromFile(const std::string& path) {
   return FromJson(ss.str(), path);
 }
 
-StatusOr<Setting> TrainConfig::ResolveSetting() const {
-  return packtree::ResolveSetting(setting, setting_overrides);
+model::ModelSpec ModelSpecOf(const TrainConfig& config) {
+  StatusOr<model::ModelSpec> spec = model::ModelSpec::FromConfig(config);
+  PACKTREE_CHECK_MSG(spec.ok(), "ModelSpecOf: the config must pass Validate() first");
+  return *std::move(spec);
 }
 
 }  // namespace packtree::train

@@ -1,6 +1,6 @@
 // TrainConfig: every hyper-parameter of `packtree train` in one typed struct with documented
 // defaults (docs/training.md). Loaded from JSON (--config FILE), overridden by --set key=value,
-// and saved, resolved, with every checkpoint.
+// and saved, resolved, with every checkpoint (its config_json).
 #pragma once
 
 #include <cstdint>
@@ -9,21 +9,14 @@
 
 #include "core/setting.h"
 #include "core/status.h"
+#include "model/model_spec.h"
 
 namespace packtree::train {
 
-struct TrainConfig {
-  // Problem.
-  std::string setting = "pct-s1";
-  std::vector<std::string> setting_overrides;  // key=value for the Setting (core/setting.h)
-  // Setting::Definition() of the resolved setting. ToJson fills it in when empty, so every
-  // checkpoint and replay file records what its policy was trained on; Validate refuses a config
-  // whose setting no longer resolves to it (a preset that changed meaning since).
-  std::string setting_definition;
-  // Not in the JSON: set by FromJson when an old config (one without setting_definition) names a
-  // preset that has since been renamed (seed-e1 -> seed-c1, seed-e2 -> seed-c2); `setting` then
-  // holds the new name and this the name the file used.
-  std::string setting_renamed_from;
+// The model's keys (setting, overrides, setting_definition, encoder, lambda, dim, embed_hidden,
+// ff_hidden, value_hidden) are model::ModelConfig's, so the trainer and every reader of a
+// checkpoint parse them with one table; the rest are the trainer's.
+struct TrainConfig : model::ModelConfig {
   uint64_t seed = 1;
   // Budget: stop at whichever comes first (0 = no limit).
   int64_t steps = 2'000'000;  // environment steps
@@ -50,15 +43,6 @@ struct TrainConfig {
   double entropy_coef = 0.01;
   double value_coef = 0.5;
   double max_grad_norm = 0.5;
-  // Network (kernels/policy.h).
-  // "sw-gan" (lambda > 0), "gat" (SW-GAN with lambda forced to 0) or "reference" (the PCT
-  // reference encoder: scaled dot-product attention + residual FF; lambda unused).
-  std::string encoder = "sw-gan";
-  double lambda = 1.0;  // SW-GAN distance penalty weight
-  int32_t dim = 64;
-  int32_t embed_hidden = 64;
-  int32_t ff_hidden = 128;
-  int32_t value_hidden = 128;
   // Heuristic constraint early in training: an imitation loss toward the heuristic's choice,
   // weight bc_coef decaying linearly to 0 over warm_updates updates (0: off).
   std::string warm_heuristic = "first-fit";
@@ -85,8 +69,9 @@ struct TrainConfig {
   std::string ToJson() const;
   static StatusOr<TrainConfig> FromJson(const std::string& json_text, const std::string& origin);
   static StatusOr<TrainConfig> FromFile(const std::string& path);
-  // The Setting named by `setting` with setting_overrides applied.
-  StatusOr<Setting> ResolveSetting() const;
 };
+
+// The network of a config that passed Validate() (aborts on an invalid one: a programmer error).
+model::ModelSpec ModelSpecOf(const TrainConfig& config);
 
 }  // namespace packtree::train

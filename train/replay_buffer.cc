@@ -60,7 +60,7 @@ Status ReplayBuffer::PrepareAppend(const rollout::EnvBatch& batch, const int32_t
   AppendJob& j = job_;
   // Row offsets of every slot. The batch's observation, written by its last Reset / Step, already
   // holds them (a prefix sum over the slots' box and candidate counts); otherwise one serial pass.
-  const rollout::BatchObservation& obs = batch.observation();
+  const model::BatchObservation& obs = batch.observation();
   const bool have_layout = batch.options().write_observations && obs.num_states == n;
   j.box_off = obs.box_offsets.data();
   j.cand_off = obs.cand_offsets.data();
@@ -113,7 +113,7 @@ Status ReplayBuffer::PrepareAppend(const rollout::EnvBatch& batch, const int32_t
 
 void ReplayBuffer::WriteSlot(const Environment& env, int32_t b) {
   const AppendJob& j = job_;
-  const rollout::StateView v = rollout::View(env);
+  const model::StateView v = model::View(env);
   const int64_t t = j.first + b;
   PACKTREE_CHECK(v.num_boxes == j.box_off[b + 1] - j.box_off[b] &&
                  v.num_candidates == j.cand_off[b + 1] - j.cand_off[b]);
@@ -190,7 +190,7 @@ unsigned char* Put(unsigned char* p, const T* src, int32_t count) {
 }
 }  // namespace
 
-void StateBlock::Write(const rollout::StateView& v, unsigned char* p) {
+void StateBlock::Write(const model::StateView& v, unsigned char* p) {
   const int32_t k = v.num_boxes, m = v.num_candidates;
   for (const int32_t* c : {v.box_x, v.box_y, v.box_z, v.box_l, v.box_w, v.box_h}) p = Put(p, c, k);
   p = Put(p, v.box_density, k);
@@ -203,9 +203,8 @@ void StateBlock::Write(const rollout::StateView& v, unsigned char* p) {
               static_cast<size_t>(OrientationBytes(m) - m));  // padding: always the same bytes
 }
 
-rollout::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m,
-                                    const Item& item) {
-  rollout::StateView v;
+model::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m, const Item& item) {
+  model::StateView v;
   // The block was written by memcpy into the byte arena, which creates the int32 and float
   // objects there (C++20 implicit object creation); every column starts 4-byte aligned.
   const auto* i32 = reinterpret_cast<const int32_t*>(p);
@@ -232,12 +231,12 @@ rollout::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m
   return v;
 }
 
-rollout::StateView ReplayBuffer::View(int64_t t) const {
+model::StateView ReplayBuffer::View(int64_t t) const {
   return StateBlock::View(arena_.data() + block_begin_[t], num_boxes_[t], num_cands_[t], item_[t]);
 }
 
 void ReplayBuffer::LayoutGather(const int64_t* indices, int32_t n,
-                                rollout::BatchObservation* out) const {
+                                model::BatchObservation* out) const {
   thread_local std::vector<int32_t> nb, nc;  // per-thread scratch, grown once
   nb.resize(n);
   nc.resize(n);
@@ -245,13 +244,13 @@ void ReplayBuffer::LayoutGather(const int64_t* indices, int32_t n,
     nb[i] = num_boxes_[indices[i]];
     nc[i] = num_cands_[indices[i]];
   }
-  rollout::LayoutObservation(n, nb.data(), nc.data(), out);
+  model::LayoutObservation(n, nb.data(), nc.data(), out);
 }
 
 void ReplayBuffer::GatherReference(const int64_t* indices, int32_t n,
-                                   rollout::BatchObservation* out) const {
+                                   model::BatchObservation* out) const {
   LayoutGather(indices, n, out);
-  for (int32_t i = 0; i < n; ++i) rollout::WriteStateRows(bin_, i, View(indices[i]), out);
+  for (int32_t i = 0; i < n; ++i) model::WriteStateRows(bin_, i, View(indices[i]), out);
 }
 
 namespace {
@@ -259,14 +258,14 @@ namespace {
 constexpr int32_t kGatherGrain = 32;
 }  // namespace
 
-void ReplayBuffer::Gather(const int64_t* indices, int32_t n, rollout::BatchObservation* out) const {
+void ReplayBuffer::Gather(const int64_t* indices, int32_t n, model::BatchObservation* out) const {
   if (n < 2 * kGatherGrain) return GatherReference(indices, n, out);
   LayoutGather(indices, n, out);
   // Every state's rows go to its own offsets, so any split over threads writes the same bytes.
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, n, kGatherGrain),
                     [&](const tbb::blocked_range<int32_t>& r) {
                       for (int32_t i = r.begin(); i < r.end(); ++i)
-                        rollout::WriteStateRows(bin_, i, View(indices[i]), out);
+                        model::WriteStateRows(bin_, i, View(indices[i]), out);
                     });
 }
 

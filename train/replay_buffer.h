@@ -19,8 +19,8 @@
 #include "core/geometry.h"
 #include "core/random.h"
 #include "core/status.h"
+#include "model/observation.h"
 #include "rollout/env_batch.h"
-#include "rollout/observation.h"
 
 namespace packtree::train {
 
@@ -51,9 +51,9 @@ struct StateBlock {
     return kBoxBytes * k + kCandBytes * m + OrientationBytes(m);
   }
   // A view of the block at `p` (4-byte aligned) holding k boxes and m candidates.
-  static rollout::StateView View(const unsigned char* p, int32_t k, int32_t m, const Item& item);
+  static model::StateView View(const unsigned char* p, int32_t k, int32_t m, const Item& item);
   // Copies a state into the block at `p` (StateBlock::Bytes(v.num_boxes, v.num_candidates)).
-  static void Write(const rollout::StateView& v, unsigned char* p);
+  static void Write(const model::StateView& v, unsigned char* p);
 };
 
 class ReplayBuffer {
@@ -83,13 +83,13 @@ class ReplayBuffer {
   void AddEpisode(const EpisodeRecord& record) { episodes_.push_back(record); }
 
   // Rebuilds the network input of transitions indices[0..n) into `out` (which must have been
-  // sized by rollout::AllocateObservation for at least n states). Splits the states over oneTBB
+  // sized by model::AllocateObservation for at least n states). Splits the states over oneTBB
   // threads when n >= 64; the rows are the same bytes whatever the thread count, and the same
   // as GatherReference's.
-  void Gather(const int64_t* indices, int32_t n, rollout::BatchObservation* out) const;
-  // The simple serial path (rollout::LayoutObservation + rollout::WriteStateRows over View): the
+  void Gather(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
+  // The simple serial path (model::LayoutObservation + model::WriteStateRows over View): the
   // reference the tests compare Gather with.
-  void GatherReference(const int64_t* indices, int32_t n, rollout::BatchObservation* out) const;
+  void GatherReference(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
 
   // A seeded permutation of [0, size()) split into minibatches of `minibatch` (the last may be
   // shorter): the same seed gives the same batches whatever the thread count.
@@ -119,7 +119,7 @@ class ReplayBuffer {
   int64_t cand_rows() const { return nc_; }
   const std::vector<EpisodeRecord>& episodes() const { return episodes_; }
 
-  rollout::StateView View(int64_t t) const;
+  model::StateView View(int64_t t) const;
 
  private:
   // The append in progress: where slot b's rows go (set by PrepareAppend, read by WriteSlot).
@@ -138,8 +138,8 @@ class ReplayBuffer {
   // Copies slot b of the prepared append (thread-safe across slots).
   void WriteSlot(const Environment& env, int32_t b);
 
-  // Sets out's offsets for transitions indices[0..n) (rollout::LayoutObservation).
-  void LayoutGather(const int64_t* indices, int32_t n, rollout::BatchObservation* out) const;
+  // Sets out's offsets for transitions indices[0..n) (model::LayoutObservation).
+  void LayoutGather(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
 
   Size3 bin_;
   ReplayCapacity cap_;

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "core/environment.h"
+#include "model/internal/hdf5_util.h"
 #include "rollout/env_batch.h"
 
 namespace packtree::train {
@@ -22,44 +23,14 @@ namespace {
 
 static_assert(sizeof(Box3) == 6 * sizeof(int32_t), "Box3 is stored as 6 int32");
 
-// HDF5 prints its error stack to stderr by default; packtree reports errors as Status instead.
-// In the thread-safe library the error stack is per thread, so every entry point calls this.
-void SilenceHdf5Errors() {
-  thread_local bool silenced = false;
-  if (!silenced) {
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    silenced = true;
-  }
-}
+using model::internal::FileExists;
+using model::internal::Handle;
+using model::internal::ReadStringAttribute;
+using model::internal::SilenceHdf5Errors;
+using model::internal::WriteStringAttribute;
 
-// Closes an HDF5 identifier on scope exit.
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle() = default;
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
-  Handle& operator=(Handle&& o) noexcept {
-    if (this != &o) {
-      Reset();
-      id_ = o.id_;
-      closer_ = o.closer_;
-      o.id_ = -1;
-    }
-    return *this;
-  }
-  ~Handle() { Reset(); }
-  void Reset() {
-    if (id_ >= 0 && closer_) closer_(id_);
-    id_ = -1;
-  }
-  hid_t get() const { return id_; }
-  bool valid() const { return id_ >= 0; }
-
- private:
-  hid_t id_ = -1;
-  Closer closer_ = nullptr;
-};
+// The longest string attribute a replay file may claim (config_json is a few KiB).
+constexpr uint64_t kMaxStringAttributeBytes = uint64_t{64} << 20;
 
 // The four row spaces of a replay file.
 enum Space { kTransitions = 0, kBoxes, kCandidates, kEpisodes, kNumSpaces };
@@ -229,21 +200,6 @@ void AppendBytes(std::vector<char>& out, const T* data, int64_t count) {
   if (n) std::memcpy(out.data() + at, data, n);
 }
 
-Status WriteStringAttribute(hid_t object, const char* name, const std::string& value) {
-  Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(type.get(), std::max<size_t>(1, value.size()));
-  H5Tset_strpad(type.get(), H5T_STR_NULLPAD);
-  H5Tset_cset(type.get(), H5T_CSET_UTF8);
-  Handle space(H5Screate(H5S_SCALAR), H5Sclose);
-  Handle attr(H5Acreate2(object, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT),
-              H5Aclose);
-  if (!attr.valid()) return IoError(std::string("cannot create attribute ") + name);
-  std::string padded = value.empty() ? std::string(1, '\0') : value;
-  if (H5Awrite(attr.get(), type.get(), padded.data()) < 0)
-    return IoError(std::string("cannot write attribute ") + name);
-  return Status::Ok();
-}
-
 Status WriteIntAttribute(hid_t object, const char* name, const int32_t* values, hsize_t n) {
   Handle space(H5Screate_simple(1, &n, nullptr), H5Sclose);
   Handle attr(H5Acreate2(object, name, H5T_STD_I32LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
@@ -251,28 +207,6 @@ Status WriteIntAttribute(hid_t object, const char* name, const int32_t* values, 
   if (!attr.valid() || H5Awrite(attr.get(), H5T_NATIVE_INT32, values) < 0)
     return IoError(std::string("cannot write attribute ") + name);
   return Status::Ok();
-}
-
-StatusOr<std::string> ReadStringAttribute(hid_t object, const char* name) {
-  if (H5Aexists(object, name) <= 0) return NotFound(std::string("no attribute '") + name + "'");
-  Handle attr(H5Aopen(object, name, H5P_DEFAULT), H5Aclose);
-  Handle type(H5Aget_type(attr.get()), H5Tclose);
-  if (!attr.valid() || !type.valid() || H5Tget_class(type.get()) != H5T_STRING ||
-      H5Tis_variable_str(type.get()) > 0)
-    return DataLoss(std::string("attribute '") + name + "' is not a fixed-length string");
-  // One value only (a damaged dataspace with more would overrun `value`), of a sane width.
-  Handle space(H5Aget_space(attr.get()), H5Sclose);
-  if (!space.valid() || H5Sget_simple_extent_npoints(space.get()) != 1)
-    return DataLoss(std::string("attribute '") + name + "' is not a single string");
-  const size_t size = H5Tget_size(type.get());
-  if (size == 0 || size > (size_t{64} << 20))
-    return DataLoss(std::string("attribute '") + name + "' claims a string of " +
-                    std::to_string(size) + " bytes");
-  std::string value(size, '\0');
-  if (H5Aread(attr.get(), type.get(), value.data()) < 0)
-    return DataLoss(std::string("cannot read attribute '") + name + "'");
-  value.resize(std::strlen(value.c_str()));  // NULLPAD
-  return value;
 }
 
 StatusOr<std::vector<int32_t>> ReadIntAttribute(hid_t object, const char* name) {
@@ -285,11 +219,6 @@ StatusOr<std::vector<int32_t>> ReadIntAttribute(hid_t object, const char* name) 
   if (H5Aread(attr.get(), H5T_NATIVE_INT32, v.data()) < 0)
     return DataLoss(std::string("cannot read attribute '") + name + "'");
   return v;
-}
-
-bool FileExists(const std::string& path) {
-  struct stat st;
-  return ::stat(path.c_str(), &st) == 0;
 }
 
 }  // namespace
@@ -588,7 +517,7 @@ Status ReplayWriter::Append(const ReplayBuffer& buf, int64_t first_transition,
   for (int c : kBoxColumns) k.bytes[c].reserve(static_cast<size_t>(nb) * 4);
   for (int c : kCandColumns) k.bytes[c].reserve(static_cast<size_t>(nc) * 4);
   for (int64_t i = 0; i < t; ++i) {
-    const rollout::StateView v = buf.View(f + i);
+    const model::StateView v = buf.View(f + i);
     const int32_t q = v.num_boxes, r = v.num_candidates;
     AppendBytes(k.bytes[kBoxX], v.box_x, q);
     AppendBytes(k.bytes[kBoxY], v.box_y, q);
@@ -721,7 +650,7 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
   if (!file.valid()) return DataLoss(where + "not a readable HDF5 file (truncated or corrupt)");
   const hid_t f = file.get();
   ReplayData d;
-  StatusOr<std::string> format = ReadStringAttribute(f, "format");
+  StatusOr<std::string> format = ReadStringAttribute(f, "format", kMaxStringAttributeBytes);
   if (!format.ok() || *format != "packtree-replay")
     return InvalidArgument(where + "not a packtree replay file (attribute format is not " +
                            "'packtree-replay')");
@@ -734,7 +663,7 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
   StatusOr<std::vector<int32_t>> bin = ReadIntAttribute(f, "bin");
   if (!bin.ok() || bin->size() != 3) return DataLoss(where + "attribute 'bin' is missing or bad");
   d.bin = {(*bin)[0], (*bin)[1], (*bin)[2]};
-  StatusOr<std::string> config = ReadStringAttribute(f, "config_json");
+  StatusOr<std::string> config = ReadStringAttribute(f, "config_json", kMaxStringAttributeBytes);
   if (!config.ok()) return DataLoss(where + config.status().message());
   d.config_json = *config;
 
@@ -822,8 +751,8 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
   return d;
 }
 
-rollout::StateView ReplayData::View(int64_t t) const {
-  rollout::StateView v;
+model::StateView ReplayData::View(int64_t t) const {
+  model::StateView v;
   const int64_t b = box_begin[t], c = cand_begin[t];
   v.num_boxes = num_boxes[t];
   v.box_x = box_x.data() + b;

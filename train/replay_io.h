@@ -127,9 +127,9 @@ struct ReplayData : ReplayPools {
   Box3 candidate(int64_t row) const {
     return {cand_x[row], cand_y[row], cand_z[row], cand_l[row], cand_w[row], cand_h[row]};
   }
-  // Transition t's raw state, for rollout::WriteStateRows (the network input, as
+  // Transition t's raw state, for model::WriteStateRows (the network input, as
   // ReplayBuffer::Gather builds it).
-  rollout::StateView View(int64_t t) const;
+  model::StateView View(int64_t t) const;
 };
 
 // Reads the last committed state of `path`, including a file whose writer was killed. One clear

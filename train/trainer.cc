@@ -21,14 +21,19 @@
 #include "kernels/losses.h"
 #include "kernels/optimizer.h"
 #include "kernels/random.h"
+#include "model/checkpoint.h"
+#include "model/policy_model.h"
 #include "rollout/env_batch.h"
-#include "train/checkpoint.h"
-#include "train/network.h"
 #include "train/plot.h"
 #include "train/replay_buffer.h"
 #include "train/replay_io.h"
 
 namespace packtree::train {
+
+using model::Checkpoint;
+using model::LoadCheckpoint;
+using model::PolicyModel;
+using model::SaveCheckpoint;
 
 namespace {
 
@@ -89,10 +94,6 @@ int32_t SampleRow(const float* log_probs, int32_t n, double u) {
   return n - 1;
 }
 
-int32_t ArgMax(const float* v, int32_t n) {
-  return static_cast<int32_t>(std::max_element(v, v + n) - v);
-}
-
 class Trainer {
  public:
   Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o)
@@ -134,7 +135,7 @@ class Trainer {
   // chunk. A lane computes chunks one after another; the chunk, not the lane, owns the result.
   struct Lane {
     std::unique_ptr<PolicyModel> model;
-    rollout::BatchObservation obs;
+    model::BatchObservation obs;
     std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
     std::vector<int32_t> act;
   };
@@ -173,23 +174,24 @@ Status Trainer::Setup() {
   cap.boxes = transitions * setting_.capacity.max_items;
   cap.candidates = transitions * setting_.capacity.max_candidates;
   replay_ = std::make_unique<ReplayBuffer>(setting_.bin, cap);
+  const model::ModelSpec spec = ModelSpecOf(config_);
   act_model_ = std::make_unique<PolicyModel>(
-      config_, setting_, std::max(config_.num_envs, config_.val_sequences), false);
+      spec, setting_, std::max(config_.num_envs, config_.val_sequences), false);
   // A2C takes the whole iteration as one minibatch.
   const int32_t max_minibatch =
       config_.algorithm == "a2c" ? static_cast<int32_t>(transitions) : config_.minibatch;
   const int32_t chunk_states = std::min(kGradChunk, max_minibatch);
   lanes_.resize(threads_);
   for (Lane& lane : lanes_) {
-    lane.model = std::make_unique<PolicyModel>(config_, setting_, chunk_states, true);
-    rollout::AllocateObservation(chunk_states, setting_.capacity.max_items,
-                                 setting_.capacity.max_candidates, &lane.obs);
+    lane.model = std::make_unique<PolicyModel>(spec, setting_, chunk_states, true);
+    model::AllocateObservation(chunk_states, setting_.capacity.max_items,
+                               setting_.capacity.max_candidates, &lane.obs);
   }
   const int32_t max_chunks = (max_minibatch + kGradChunk - 1) / kGradChunk;
   chunk_grads_.resize(max_chunks);
   chunk_stats_.resize(max_chunks);
   kernels::Rng init_rng(config_.seed);
-  act_model_->net().Init(init_rng, act_model_->store().data());
+  act_model_->Init(init_rng, act_model_->store().data());
   kernels::AdamConfig ac;
   ac.learning_rate = config_.learning_rate;
   ac.max_grad_norm = config_.max_grad_norm;
@@ -218,7 +220,7 @@ Status Trainer::Rollout() {
   const bool bc = heuristic_ && progress_.updates < config_.warm_updates;
   replay_->Clear();
   for (int32_t t = 0; t < config_.horizon; ++t) {
-    const rollout::BatchObservation& obs = env_->observation();
+    const model::BatchObservation& obs = env_->observation();
     act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < n; ++b) {
       const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
@@ -228,12 +230,10 @@ Status Trainer::Rollout() {
       if (bc) {
         const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
         Rng hr(config_.seed + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
-        const Decision d = heuristic_->Decide(env, hr);
-        int32_t a = d.candidate;
-        if (a < 0)
-          for (int32_t i = 0; i < nc && a < 0; ++i)
-            if (env.candidates().placement(i) == d.placement) a = i;
-        heuristic_actions_[b] = a;
+        // A heuristic placement outside the candidates gives this step no imitation label (-1).
+        const StatusOr<int32_t> a =
+            CandidateIndex(heuristic_->Decide(env, hr), env.candidates(), heuristic_->name());
+        heuristic_actions_[b] = a.ok() ? *a : -1;
       }
       slot_actions_[b].push_back(actions_[b]);
     }
@@ -294,7 +294,7 @@ void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_
   const int32_t total = static_cast<int32_t>(batch.size());
   Lane& lane = lanes_[lane_id];
   PolicyModel& model = *lane.model;
-  rollout::BatchObservation& obs = lane.obs;
+  model::BatchObservation& obs = lane.obs;
   const int64_t* idx = batch.data() + c0;
   replay_->Gather(idx, k, &obs);
   lane.lp.resize(obs.num_candidates);
@@ -391,11 +391,11 @@ StatusOr<double> Trainer::Validate() {
   std::vector<double> uti(v, -1.0);
   int32_t remaining = v;
   while (remaining > 0) {
-    const rollout::BatchObservation& obs = val.observation();
+    const model::BatchObservation& obs = val.observation();
     act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < v; ++b)
-      actions_[b] = ArgMax(log_probs_.data() + obs.cand_offsets[b],
-                           obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
+      actions_[b] = model::GreedyCandidate(log_probs_.data() + obs.cand_offsets[b],
+                                           obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
     PACKTREE_RETURN_IF_ERROR(val.Step(actions_.data()));
     for (const auto& f : val.TakeFinished())
       if (f.episode_id < v && uti[f.episode_id] < 0) {

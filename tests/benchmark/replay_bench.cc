@@ -19,9 +19,9 @@
 #include <string>
 #include <vector>
 
+#include "model/observation.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
-#include "rollout/observation.h"
 #include "train/replay_buffer.h"
 #include "train/replay_io.h"
 
@@ -67,8 +67,8 @@ void BM_SampleMinibatches(benchmark::State& bm) {
   const train::ReplayBuffer& buffer = SharedBuffer();
   const Setting s = *NamedSetting("pct-s2");
   const int32_t minibatch = static_cast<int32_t>(bm.range(0));
-  rollout::BatchObservation obs;
-  rollout::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &obs);
+  model::BatchObservation obs;
+  model::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &obs);
   Rng rng(11);
   int64_t transitions = 0;
   for (auto _ : bm) {
@@ -94,8 +94,8 @@ void BM_GatherThreads(benchmark::State& bm) {
   const int64_t mode = bm.range(0);
   const int32_t minibatch = 256;
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, mode == 2 ? 2 : 1);
-  rollout::BatchObservation obs;
-  rollout::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &obs);
+  model::BatchObservation obs;
+  model::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &obs);
   Rng rng(11);
   const auto batches = buffer.ShuffledMinibatches(minibatch, rng);
   int64_t transitions = 0;
@@ -119,9 +119,9 @@ void BM_SampleMinibatchesParallel(benchmark::State& bm) {
   const train::ReplayBuffer& buffer = SharedBuffer();
   const Setting s = *NamedSetting("pct-s2");
   const int32_t minibatch = static_cast<int32_t>(bm.range(0));
-  tbb::enumerable_thread_specific<rollout::BatchObservation> obs([&] {
-    rollout::BatchObservation o;
-    rollout::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &o);
+  tbb::enumerable_thread_specific<model::BatchObservation> obs([&] {
+    model::BatchObservation o;
+    model::AllocateObservation(minibatch, s.capacity.max_items, s.capacity.max_candidates, &o);
     return o;
   });
   Rng rng(11);
@@ -129,7 +129,7 @@ void BM_SampleMinibatchesParallel(benchmark::State& bm) {
   for (auto _ : bm) {
     const auto batches = buffer.ShuffledMinibatches(minibatch, rng);
     tbb::parallel_for(size_t{0}, batches.size(), [&](size_t i) {
-      rollout::BatchObservation& o = obs.local();
+      model::BatchObservation& o = obs.local();
       buffer.Gather(batches[i].data(), static_cast<int32_t>(batches[i].size()), &o);
       benchmark::DoNotOptimize(o.box_features.data());
     });

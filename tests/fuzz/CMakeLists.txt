@@ -20,9 +20,9 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/train/replay_io.h AND TARGET packtree_train)
   list(APPEND PACKTREE_FUZZ_TARGETS replay_io)
   set(PACKTREE_FUZZ_DEPS_replay_io packtree::train)
 endif()
-if(EXISTS ${PROJECT_SOURCE_DIR}/train/checkpoint.cc AND TARGET packtree_train)
+if(EXISTS ${PROJECT_SOURCE_DIR}/model/checkpoint.cc AND TARGET packtree_model)
   list(APPEND PACKTREE_FUZZ_TARGETS checkpoint)
-  set(PACKTREE_FUZZ_DEPS_checkpoint packtree::train)
+  set(PACKTREE_FUZZ_DEPS_checkpoint packtree::model)
 endif()
 
 # The independent checker (tests/core/checker.h) is an oracle of the setting target.

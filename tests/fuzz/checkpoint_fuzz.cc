@@ -8,13 +8,13 @@
 #include <string>
 #include <vector>
 
+#include "model/checkpoint.h"
 #include "tests/fuzz/fuzz_util.h"
-#include "train/checkpoint.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace packtree;
   const std::string& path = fuzz::WriteInput("checkpoint", data, size);
-  StatusOr<train::Checkpoint> c = train::LoadCheckpoint(path);
+  StatusOr<model::Checkpoint> c = model::LoadCheckpoint(path);
   if (!c.ok()) {
     PACKTREE_FUZZ_CHECK(c.status().message().find(path) != std::string::npos, c.status().message());
   } else {
@@ -31,7 +31,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   static const std::vector<std::string> names = {"w", "b"};
   static const std::vector<int32_t> rows = {3, 1}, cols = {2, 2};
-  StatusOr<train::Checkpoint> e = train::LoadCheckpoint(path, names, rows, cols);
+  StatusOr<model::Checkpoint> e = model::LoadCheckpoint(path, names, rows, cols);
   if (!e.ok())
     PACKTREE_FUZZ_CHECK(e.status().message().find(path) != std::string::npos, e.status().message());
   return 0;

@@ -4,11 +4,12 @@
 // (two small checkpoints, and replay files of 2 x 6 random steps on pct-s1 and zhao-cut2).
 #include <cstdio>
 
+#include "model/checkpoint.h"
 #include "tests/train/replay_fixture.h"
-#include "train/checkpoint.h"
 #include "train/replay_io.h"
 using namespace packtree;
 using namespace packtree::train;
+using namespace packtree::model;
 int main(int argc, char** argv) {
   std::string out = argv[1];
   Checkpoint c;

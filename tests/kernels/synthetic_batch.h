@@ -16,6 +16,9 @@ namespace packtree::kernels::testing {
 inline PolicyConfig SizedPolicyConfig(PolicyEncoder encoder, int states, int nodes, int cands) {
   PolicyConfig c;
   c.encoder = encoder;
+  // Synthetic feature sizes (the kernels take any; the trained networks use the observation's,
+  // model/observation.h). Kept at the sizes the kernel tests and benchmarks were measured with.
+  c.type_features = {9, 8, 3};
   c.max_states = states;
   c.max_nodes_per_state = nodes;
   c.max_rows = states * nodes;

@@ -33,13 +33,13 @@ void RecordStep(const EnvBatch& env, const std::vector<int32_t>& actions, Trace*
   t->actions.insert(t->actions.end(), actions.begin(), actions.end());
   t->rewards.insert(t->rewards.end(), env.rewards(), env.rewards() + batch);
   t->dones.insert(t->dones.end(), env.dones(), env.dones() + batch);
-  const BatchObservation& ob = env.observation();
+  const model::BatchObservation& ob = env.observation();
   t->features.insert(t->features.end(), ob.box_features.begin(),
-                     ob.box_features.begin() + int64_t{ob.num_boxes} * kBoxFeatures);
+                     ob.box_features.begin() + int64_t{ob.num_boxes} * model::kBoxFeatures);
   t->features.insert(t->features.end(), ob.cand_features.begin(),
-                     ob.cand_features.begin() + int64_t{ob.num_candidates} * kCandFeatures);
+                     ob.cand_features.begin() + int64_t{ob.num_candidates} * model::kCandFeatures);
   t->features.insert(t->features.end(), ob.item_features.begin(),
-                     ob.item_features.begin() + int64_t{batch} * kItemFeatures);
+                     ob.item_features.begin() + int64_t{batch} * model::kItemFeatures);
   t->features.insert(t->features.end(), ob.positions.begin(),
                      ob.positions.begin() + int64_t{ob.num_nodes} * 3);
   t->offsets.insert(t->offsets.end(), ob.node_offsets.begin(), ob.node_offsets.end());
@@ -200,7 +200,7 @@ TEST(Phases, AdmittedPlacementsAreObservedWithTheirSourceAndCanBeChosen) {
       env.AdmitCandidates(offers.data(), offsets.data(), CandidateSource::kProposer, results.data())
           .ok());
   env.Observe();
-  const BatchObservation& ob = env.observation();
+  const model::BatchObservation& ob = env.observation();
   for (int32_t b = 0; b < 6; ++b) {
     EXPECT_EQ(results[offsets[b]], AdmitResult::kNotLanded) << b;
     const int32_t n = env.env(b).candidates().n;
@@ -213,7 +213,7 @@ TEST(Phases, AdmittedPlacementsAreObservedWithTheirSourceAndCanBeChosen) {
       EXPECT_EQ(results[offsets[b] + 1], AdmitResult::kAdmitted) << b;
       ASSERT_EQ(n, before[b] + 1);
       EXPECT_EQ(env.env(b).candidates().placement(n - 1), wanted[b]);
-      const float* f = &ob.cand_features[(ob.cand_offsets[b] + n - 1) * kCandFeatures];
+      const float* f = &ob.cand_features[(ob.cand_offsets[b] + n - 1) * model::kCandFeatures];
       EXPECT_EQ(f[0], wanted[b].x * (1.0f / 10));
       EXPECT_EQ(f[2], wanted[b].z * (1.0f / 10));
       actions[b] = n - 1;  // the policy picks the proposer's candidate

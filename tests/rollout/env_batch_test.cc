@@ -57,11 +57,11 @@ Trace RunBatch(const std::string& setting_name, int32_t batch, int steps, bool p
     t.actions.insert(t.actions.end(), actions.begin(), actions.end());
     t.rewards.insert(t.rewards.end(), env.rewards(), env.rewards() + batch);
     t.dones.insert(t.dones.end(), env.dones(), env.dones() + batch);
-    const BatchObservation& ob = env.observation();
+    const model::BatchObservation& ob = env.observation();
     t.features.insert(t.features.end(), ob.box_features.begin(),
-                      ob.box_features.begin() + int64_t{ob.num_boxes} * kBoxFeatures);
+                      ob.box_features.begin() + int64_t{ob.num_boxes} * model::kBoxFeatures);
     t.features.insert(t.features.end(), ob.cand_features.begin(),
-                      ob.cand_features.begin() + int64_t{ob.num_candidates} * kCandFeatures);
+                      ob.cand_features.begin() + int64_t{ob.num_candidates} * model::kCandFeatures);
     t.features.insert(t.features.end(), ob.positions.begin(),
                       ob.positions.begin() + int64_t{ob.num_nodes} * 3);
     t.offsets.insert(t.offsets.end(), ob.node_offsets.begin(), ob.node_offsets.end());
@@ -137,7 +137,7 @@ TEST(EnvBatch, ObservationMatchesTheStates) {
     ASSERT_TRUE(policy.Act(env, actions.data()).ok());
     ASSERT_TRUE(env.Step(actions.data()).ok());
   }
-  const BatchObservation& ob = env.observation();
+  const model::BatchObservation& ob = env.observation();
   std::vector<int> seen(ob.num_nodes, 0);
   for (int32_t b = 0; b < 8; ++b) {
     const Environment& e = env.env(b);
@@ -146,7 +146,7 @@ TEST(EnvBatch, ObservationMatchesTheStates) {
     ASSERT_EQ(ob.node_offsets[b + 1] - ob.node_offsets[b], e.num_packed() + e.candidates().n + 1);
     for (int32_t i = 0; i < e.num_packed(); ++i) {
       const Box3 x = e.state().box(i);
-      const float* f = &ob.box_features[(ob.box_offsets[b] + i) * kBoxFeatures];
+      const float* f = &ob.box_features[(ob.box_offsets[b] + i) * model::kBoxFeatures];
       EXPECT_EQ(f[0], x.x * (1.0f / 10));  // features are scaled by the reciprocal side
       EXPECT_EQ(f[5], x.z2() * (1.0f / 10));
       EXPECT_EQ(f[6], e.state().density(i));
@@ -156,11 +156,11 @@ TEST(EnvBatch, ObservationMatchesTheStates) {
       ++seen[node];
     }
     for (int32_t i = 0; i < e.candidates().n; ++i) {
-      const float* f = &ob.cand_features[(ob.cand_offsets[b] + i) * kCandFeatures];
+      const float* f = &ob.cand_features[(ob.cand_offsets[b] + i) * model::kCandFeatures];
       EXPECT_EQ(f[2], e.candidates().z[i] * (1.0f / 10));
       ++seen[ob.cand_node[ob.cand_offsets[b] + i]];
     }
-    EXPECT_EQ(ob.item_features[b * kItemFeatures + 3], e.current_item().density);
+    EXPECT_EQ(ob.item_features[b * model::kItemFeatures + 3], e.current_item().density);
     ++seen[ob.item_node[b]];
   }
   for (int v : seen) EXPECT_EQ(v, 1);  // every node row written exactly once

@@ -140,7 +140,7 @@ class ComboRun {
       }
       std::vector<rollout::EpisodeStats> finished = batch.TakeFinished();
       size_t next_finished = 0;
-      const rollout::BatchObservation& obs = batch.observation();
+      const model::BatchObservation& obs = batch.observation();
       for (int32_t b = 0; b < kBatch; ++b) {
         Slot& s = slots[b];
         s.actions.push_back(actions[b]);

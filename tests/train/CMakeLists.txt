@@ -1,9 +1,9 @@
 find_package(nlohmann_json 3 REQUIRED)
-add_library(packtree_train_test_fixture STATIC replay_fixture.cc checkpoint_v1.cc)
-target_link_libraries(packtree_train_test_fixture PUBLIC packtree::train nlohmann_json::nlohmann_json
-  PRIVATE packtree_hdf5)
+add_library(packtree_train_test_fixture STATIC replay_fixture.cc)
+target_link_libraries(packtree_train_test_fixture PUBLIC packtree_model_test_fixture packtree::train
+  nlohmann_json::nlohmann_json PRIVATE packtree_hdf5)
 
-foreach(name replay_io_test replay_crash_test replay_cli_test checkpoint_test)
+foreach(name replay_io_test replay_crash_test replay_cli_test)
   packtree_add_test(train_${name} SOURCES ${name}.cc
     DEPS packtree_train_test_fixture packtree::train packtree_hdf5 LABELS train)
 endforeach()

@@ -17,12 +17,17 @@
 #include "core/evaluate.h"
 #include "core/item_source.h"
 #include "core/setting.h"
-#include "train/checkpoint.h"
+#include "model/checkpoint.h"
+#include "model/model_spec.h"
+#include "model/network_policy.h"
 #include "train/config.h"
-#include "train/network.h"
 
 namespace packtree::train {
 namespace {
+
+using model::Checkpoint;
+using model::LoadCheckpoint;
+using model::LoadNetworkPolicy;
 
 constexpr int kSequences = 20;
 
@@ -113,6 +118,21 @@ std::vector<double> Evaluate(const std::string& path) {
   StatusOr<TrainConfig> config = TrainConfig::FromJson(c->config_json, path);
   EXPECT_TRUE(config.ok()) << config.status().message();
   if (!config.ok()) return {};
+  // The model layer reads the same model keys from the config as the trainer does.
+  StatusOr<model::ModelConfig> keys = model::ModelConfig::FromJson(c->config_json, path);
+  EXPECT_TRUE(keys.ok()) << keys.status().message();
+  if (!keys.ok()) return {};
+  const model::ModelConfig& trained = *config;
+  EXPECT_EQ(keys->setting, trained.setting);
+  EXPECT_EQ(keys->setting_overrides, trained.setting_overrides);
+  EXPECT_EQ(keys->setting_definition, trained.setting_definition);
+  EXPECT_EQ(keys->setting_renamed_from, trained.setting_renamed_from);
+  EXPECT_EQ(keys->encoder, trained.encoder);
+  EXPECT_EQ(keys->lambda, trained.lambda);
+  EXPECT_EQ(keys->dim, trained.dim);
+  EXPECT_EQ(keys->embed_hidden, trained.embed_hidden);
+  EXPECT_EQ(keys->ff_hidden, trained.ff_hidden);
+  EXPECT_EQ(keys->value_hidden, trained.value_hidden);
   StatusOr<Setting> setting = NamedSetting(config->setting);
   EXPECT_TRUE(setting.ok()) << setting.status().message();
   if (!setting.ok()) return {};

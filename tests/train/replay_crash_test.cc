@@ -102,7 +102,7 @@ TEST(ReplayCrash, LastCompleteCommitSurvivesSigkill) {
       ASSERT_EQ(d->placement[t], b.placement()[u]) << "trial " << trial << " row " << t;
       ASSERT_EQ(d->action[t], b.action()[u]);
       ASSERT_EQ(d->num_boxes[t], b.num_boxes()[u]);
-      const rollout::StateView v = b.View(u);
+      const model::StateView v = b.View(u);
       for (int32_t i = 0; i < v.num_boxes; ++i)
         ASSERT_EQ(d->box_z[d->box_begin[t] + i], v.box_z[i]);
       for (int32_t i = 0; i < v.num_candidates; ++i)

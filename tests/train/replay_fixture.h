@@ -9,6 +9,7 @@
 
 #include "core/setting.h"
 #include "core/status.h"
+#include "tests/model/files.h"
 #include "train/replay_buffer.h"
 
 namespace packtree::train::testing {
@@ -33,9 +34,8 @@ StatusOr<RandomRun> FillWithRandomPolicy(
     const RandomRunOptions& options,
     const std::function<Status(int32_t, RandomRun&)>& after_step = {});
 
-// Reads a whole file into a string ("" when missing).
-std::string ReadBytes(const std::string& path);
-// A fresh, empty directory under the test temp dir.
-std::string TempDir(const std::string& name);
+// The file helpers of the model layer's tests, for the tests of train/ as well.
+using model::testing::ReadBytes;
+using model::testing::TempDir;
 
 }  // namespace packtree::train::testing

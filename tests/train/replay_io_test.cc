@@ -12,13 +12,17 @@
 #include <filesystem>
 #include <fstream>
 
+#include "model/checkpoint.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
 #include "tests/train/replay_fixture.h"
-#include "train/checkpoint.h"
 
 namespace packtree::train {
 namespace {
+
+using model::Checkpoint;
+using model::LoadCheckpoint;
+using model::SaveCheckpoint;
 
 using testing::FillWithRandomPolicy;
 using testing::RandomRun;
@@ -40,7 +44,7 @@ void ExpectSameTransition(const ReplayData& d, int64_t t, const ReplayBuffer& b,
   ASSERT_EQ(d.item[t], b.item()[u]);
   ASSERT_EQ(d.num_boxes[t], b.num_boxes()[u]);
   ASSERT_EQ(d.num_candidates[t], b.num_candidates()[u]);
-  const rollout::StateView v = b.View(u);
+  const model::StateView v = b.View(u);
   for (int32_t i = 0; i < v.num_boxes; ++i) {
     const int64_t r = d.box_begin[t] + i;
     ASSERT_EQ(d.box(r),
@@ -58,7 +62,7 @@ void ExpectSameTransition(const ReplayData& d, int64_t t, const ReplayBuffer& b,
 }
 
 // Two raw states hold the same rows, every column compared.
-void ExpectSameState(const rollout::StateView& x, const rollout::StateView& y) {
+void ExpectSameState(const model::StateView& x, const model::StateView& y) {
   ASSERT_EQ(x.num_boxes, y.num_boxes);
   ASSERT_EQ(x.num_candidates, y.num_candidates);
   EXPECT_EQ(x.item, y.item);
@@ -175,17 +179,17 @@ TEST(ReplayIo, FileRebuildsTheSameNetworkInputAsTheBuffer) {
   std::vector<int64_t> idx;
   for (int64_t t = 0; t < b.size(); t += 7) idx.push_back(t);
   const int32_t n = static_cast<int32_t>(idx.size());
-  rollout::BatchObservation from_buffer, from_file;
-  rollout::AllocateObservation(n, s.capacity.max_items, s.capacity.max_candidates, &from_buffer);
-  rollout::AllocateObservation(n, s.capacity.max_items, s.capacity.max_candidates, &from_file);
+  model::BatchObservation from_buffer, from_file;
+  model::AllocateObservation(n, s.capacity.max_items, s.capacity.max_candidates, &from_buffer);
+  model::AllocateObservation(n, s.capacity.max_items, s.capacity.max_candidates, &from_file);
   b.Gather(idx.data(), n, &from_buffer);
   std::vector<int32_t> nb(n), nc(n);
   for (int32_t i = 0; i < n; ++i) {
     nb[i] = d->num_boxes[idx[i]];
     nc[i] = d->num_candidates[idx[i]];
   }
-  rollout::LayoutObservation(n, nb.data(), nc.data(), &from_file);
-  for (int32_t i = 0; i < n; ++i) rollout::WriteStateRows(d->bin, i, d->View(idx[i]), &from_file);
+  model::LayoutObservation(n, nb.data(), nc.data(), &from_file);
+  for (int32_t i = 0; i < n; ++i) model::WriteStateRows(d->bin, i, d->View(idx[i]), &from_file);
   EXPECT_EQ(from_file.num_nodes, from_buffer.num_nodes);
   EXPECT_GT(from_file.num_boxes, 0);
   EXPECT_EQ(from_file.node_offsets, from_buffer.node_offsets);
@@ -195,7 +199,7 @@ TEST(ReplayIo, FileRebuildsTheSameNetworkInputAsTheBuffer) {
   EXPECT_EQ(from_file.positions, from_buffer.positions);
 }
 
-void ExpectSameObservation(const rollout::BatchObservation& a, const rollout::BatchObservation& b) {
+void ExpectSameObservation(const model::BatchObservation& a, const model::BatchObservation& b) {
   EXPECT_EQ(a.num_states, b.num_states);
   EXPECT_EQ(a.num_nodes, b.num_nodes);
   EXPECT_EQ(a.num_boxes, b.num_boxes);
@@ -229,10 +233,10 @@ TEST(ReplayBuffer, GatherMatchesTheReferencePathWhateverTheThreads) {
   sets.push_back({});
   for (const auto& idx : sets) {
     const int32_t n = static_cast<int32_t>(idx.size());
-    rollout::BatchObservation ref, one, many;
+    model::BatchObservation ref, one, many;
     for (auto* o : {&ref, &one, &many})
-      rollout::AllocateObservation(std::max(n, 1), s.capacity.max_items, s.capacity.max_candidates,
-                                   o);
+      model::AllocateObservation(std::max(n, 1), s.capacity.max_items, s.capacity.max_candidates,
+                                 o);
     b.GatherReference(idx.data(), n, &ref);
     {
       tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
@@ -327,7 +331,7 @@ TEST(ReplayBuffer, AppendWithAndWithoutTheObservationLayoutAndFusedAgree) {
     // The stored block is the environment's state at the time of the append, column by column.
     for (int32_t i = 0; i < batch; ++i) {
       SCOPED_TRACE("step " + std::to_string(k) + " slot " + std::to_string(i));
-      ExpectSameState(with.View(*fa + i), rollout::View(a.env(i)));
+      ExpectSameState(with.View(*fa + i), model::View(a.env(i)));
     }
     ASSERT_TRUE(a.Step(actions.data()).ok() && c.Step(actions.data()).ok());
     with.SetOutcomes(*fa, batch, a.rewards(), a.dones());
@@ -404,8 +408,7 @@ TEST(ReplayBuffer, AppendBeyondCapacityIsAnErrorAndChangesNothing) {
   ReplayBuffer exact(s.bin, ReplayCapacity{batch, boxes, cands});
   StatusOr<int64_t> r = exact.AppendFromBatch(env, actions.data(), nullptr, nullptr, nullptr);
   ASSERT_TRUE(r.ok()) << r.status().message();
-  for (int32_t i = 0; i < batch; ++i)
-    ExpectSameState(exact.View(*r + i), rollout::View(env.env(i)));
+  for (int32_t i = 0; i < batch; ++i) ExpectSameState(exact.View(*r + i), model::View(env.env(i)));
 }
 
 TEST(ReplayIo, SameRunGivesByteIdenticalFilesWhateverTheThreads) {

@@ -1,7 +1,8 @@
 // The trainer: same seed => the same run (log and parameters), whatever the thread count; a
 // resumed run continues exactly like an uninterrupted one (also from either layout of a schema
-// version 1 checkpoint); the config round-trips and rejects bad input with the field named; the run's parallel work stays in
-// its own arena. Comparisons are exact (same code path, same summation order).
+// version 1 checkpoint); the config round-trips and rejects bad input with the field named; the
+// run's parallel work stays in its own arena. Comparisons are exact (same code path, same summation
+// order).
 #include "train/trainer.h"
 
 #include <gtest/gtest.h>
@@ -18,14 +19,18 @@
 #include <thread>
 
 #include "core/evaluate.h"
+#include "model/checkpoint.h"
+#include "model/network_policy.h"
 #include "rollout/env_batch.h"
-#include "tests/train/checkpoint_v1.h"
-#include "train/checkpoint.h"
+#include "tests/model/checkpoint_v1.h"
 #include "train/config.h"
-#include "train/network.h"
 
 namespace packtree::train {
 namespace {
+
+using model::Checkpoint;
+using model::LoadCheckpoint;
+using model::LoadNetworkPolicy;
 
 TrainConfig TinyConfig() {
   TrainConfig c;
@@ -148,7 +153,9 @@ TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
   // The second version 1 layout (with the time split) resumes exactly, split included.
   const std::string split_path = Dir("old") + "/version1_split.h5";
   std::filesystem::copy_file(part->last_checkpoint, split_path);
-  ASSERT_TRUE(testing::RewriteAsVersion1(split_path, testing::Version1Layout::kTimeSplit).ok());
+  ASSERT_TRUE(
+      model::testing::RewriteAsVersion1(split_path, model::testing::Version1Layout::kTimeSplit)
+          .ok());
   {
     TrainOptions o;
     o.out_dir = Dir("old_split");
@@ -164,7 +171,9 @@ TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
   // counts from the resume point.
   const std::string old_path = Dir("old") + "/old_format.h5";
   std::filesystem::copy_file(part->last_checkpoint, old_path);
-  ASSERT_TRUE(testing::RewriteAsVersion1(old_path, testing::Version1Layout::kWallTimeOnly).ok());
+  ASSERT_TRUE(
+      model::testing::RewriteAsVersion1(old_path, model::testing::Version1Layout::kWallTimeOnly)
+          .ok());
   TrainOptions o2;
   o2.out_dir = Dir("old");
   o2.resume = old_path;
@@ -188,7 +197,8 @@ TEST(Trainer, ResumeFromASchemaVersion1Checkpoint) {
   const std::string bad_path = Dir("old") + "/bad_format.h5";
   std::filesystem::copy_file(part->last_checkpoint, bad_path);
   ASSERT_TRUE(
-      testing::RewriteAsVersion1(bad_path, testing::Version1Layout::kWallTimeOnly, 6).ok());
+      model::testing::RewriteAsVersion1(bad_path, model::testing::Version1Layout::kWallTimeOnly, 6)
+          .ok());
   TrainOptions o3;
   o3.out_dir = Dir("old");
   o3.resume = bad_path;
@@ -223,8 +233,8 @@ TEST(Trainer, ThreadCountDoesNotChangeTheRun) {
     SCOPED_TRACE(algorithm);
     std::string log1;
     Checkpoint c1;
-    for (int threads : std::string(algorithm) == "ppo" ? std::vector<int>{1, 2, 3}
-                                                       : std::vector<int>{1, 2}) {
+    for (int threads :
+         std::string(algorithm) == "ppo" ? std::vector<int>{1, 2, 3} : std::vector<int>{1, 2}) {
       SCOPED_TRACE(threads);
       TrainConfig c = MultiChunkConfig();
       c.algorithm = algorithm;

@@ -1,7 +1,7 @@
 // Checkpoints: exact round trip, byte-identical files, and one clear error line for each way a
 // file can be bad (missing, truncated, garbage, wrong schema, changed layout, flipped byte);
 // schema version 1 files (positional counters, both layouts) load into the named fields.
-#include "train/checkpoint.h"
+#include "model/checkpoint.h"
 
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -11,10 +11,10 @@
 #include <fstream>
 
 #include "core/random.h"
-#include "tests/train/checkpoint_v1.h"
-#include "tests/train/replay_fixture.h"
+#include "tests/model/checkpoint_v1.h"
+#include "tests/model/files.h"
 
-namespace packtree::train {
+namespace packtree::model {
 namespace {
 
 using testing::ReadBytes;
@@ -261,8 +261,8 @@ TEST(Checkpoint, SchemaVersion1CountersLoadIntoTheNamedFields) {
   ASSERT_TRUE(SaveCheckpoint(dir + "/split.h5", c).ok());
   ASSERT_TRUE(
       testing::RewriteAsVersion1(dir + "/split.h5", testing::Version1Layout::kTimeSplit).ok());
-  StatusOr<Checkpoint> split = LoadCheckpoint(dir + "/split.h5", c.param_names, c.param_rows,
-                                              c.param_cols);
+  StatusOr<Checkpoint> split =
+      LoadCheckpoint(dir + "/split.h5", c.param_names, c.param_rows, c.param_cols);
   ASSERT_TRUE(split.ok()) << split.status().message();
   ExpectEqual(c, *split);
   // The first layout ends at the wall time: the split counts from it, its parts are 0.
@@ -380,4 +380,4 @@ TEST(Checkpoint, ReplayFileIsNotACheckpoint) {
 }
 
 }  // namespace
-}  // namespace packtree::train
+}  // namespace packtree::model

@@ -1,8 +1,7 @@
-#include "train/checkpoint.h"
+#include "model/checkpoint.h"
 
 #include <fcntl.h>
 #include <hdf5.h>
-#include <sys/stat.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -10,40 +9,17 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <utility>
 
-namespace packtree::train {
+#include "model/internal/hdf5_util.h"
+
+namespace packtree::model {
 namespace {
 
-// HDF5 prints its error stack to stderr by default; packtree reports a Status instead. The
-// thread-safe library keeps one error stack per thread, so silence it in every calling thread.
-void SilenceHdf5Errors() {
-  thread_local bool silenced = false;
-  if (!silenced) {
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    silenced = true;
-  }
-}
-
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-  ~Handle() { Close(); }
-  herr_t Close() {
-    herr_t r = 0;
-    if (id_ >= 0) r = closer_(id_);
-    id_ = -1;
-    return r;
-  }
-  hid_t get() const { return id_; }
-  bool valid() const { return id_ >= 0; }
-
- private:
-  hid_t id_;
-  Closer closer_;
-};
+using internal::FileExists;
+using internal::FixedStringType;
+using internal::Handle;
+using internal::SilenceHdf5Errors;
 
 // ---- writing ----
 
@@ -68,12 +44,7 @@ struct Writer {
   }
   void StringAttribute(const char* name, const std::string& value) {
     if (!ok) return;
-    Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type.get(), std::max<size_t>(1, value.size()));
-    H5Tset_strpad(type.get(), H5T_STR_NULLPAD);
-    H5Tset_cset(type.get(), H5T_CSET_UTF8);
-    std::string padded = value.empty() ? std::string(1, '\0') : value;
-    Attribute(name, type.get(), type.get(), padded.data());
+    ok = internal::WriteStringAttribute(file, name, value).ok();
   }
   void Strings(const char* name, const std::vector<std::string>& values) {
     if (!ok) return;
@@ -82,10 +53,7 @@ struct Writer {
     std::vector<char> buffer(width * values.size(), '\0');
     for (size_t i = 0; i < values.size(); ++i)
       std::memcpy(buffer.data() + i * width, values[i].data(), values[i].size());
-    Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type.get(), width);
-    H5Tset_strpad(type.get(), H5T_STR_NULLPAD);
-    H5Tset_cset(type.get(), H5T_CSET_UTF8);
+    Handle type = FixedStringType(width);
     Dataset(name, type.get(), type.get(), buffer.data(), values.size());
   }
 };
@@ -184,26 +152,12 @@ struct Reader {
   }
   bool StringAttribute(const char* name, std::string* out) {
     if (!status.ok()) return false;
-    if (H5Aexists(file, name) <= 0) return Fail(std::string("missing attribute ") + name);
-    Handle attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
-    Handle type(attr.valid() ? H5Aget_type(attr.get()) : -1, H5Tclose);
-    if (!type.valid() || H5Tget_class(type.get()) != H5T_STRING ||
-        H5Tis_variable_str(type.get()) > 0)
-      return Fail(std::string("attribute ") + name + " is not a fixed-length string");
-    if (!OneElement(name, attr.get())) return false;
-    const size_t width = H5Tget_size(type.get());
-    std::vector<char> buffer(width + 1, '\0');
-    if (H5Aread(attr.get(), type.get(), buffer.data()) < 0)
-      return Fail(std::string("cannot read attribute ") + name);
-    out->assign(buffer.data(), strnlen(buffer.data(), width));
+    StatusOr<std::string> value = internal::ReadStringAttribute(file, name, file_bytes);
+    if (!value.ok()) return Fail(value.status().message());
+    *out = std::move(*value);
     return true;
   }
 };
-
-bool FileExists(const std::string& path) {
-  struct stat st;
-  return ::stat(path.c_str(), &st) == 0;
-}
 
 std::string Shape(int32_t rows, int32_t cols) {
   return std::to_string(rows) + "x" + std::to_string(cols);
@@ -265,8 +219,7 @@ Status ReadVersion1Counters(const std::string& where, const std::vector<int64_t>
 
 uint32_t Crc32(const void* data, size_t n) {
   // zlib's crc32_z takes a z_size_t length, so files beyond 4 GiB need no loop.
-  return static_cast<uint32_t>(crc32_z(crc32_z(0L, Z_NULL, 0),
-                                       static_cast<const Bytef*>(data), n));
+  return static_cast<uint32_t>(crc32_z(crc32_z(0L, Z_NULL, 0), static_cast<const Bytef*>(data), n));
 }
 
 namespace {
@@ -566,4 +519,4 @@ StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,
   return c;
 }
 
-}  // namespace packtree::train
+}  // namespace packtree::model

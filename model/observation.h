@@ -1,5 +1,6 @@
-// The batch observation: every state's packing configuration tree as a packed ragged batch,
-// written by EnvBatch straight into preallocated arrays that kernels/ reads (PolicyBatch). There
+// The network's input: every state's packing configuration tree as a packed ragged batch, written
+// straight into preallocated arrays that kernels/ reads (PolicyBatch), by EnvBatch (rollout/) for
+// B live episodes, by NetworkPolicy for one, and by the replay buffer for stored ones. There
 // is no padding: state b's nodes are rows [node_offsets[b], node_offsets[b+1]) in the order
 // placed boxes, candidate placements, incoming item. Layout and features: docs/observation.md.
 #pragma once
@@ -7,10 +8,11 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/environment.h"
 #include "core/geometry.h"
 #include "core/item_source.h"
 
-namespace packtree::rollout {
+namespace packtree::model {
 
 inline constexpr int kBoxFeatures = 8;    // x1 y1 z1 x2 y2 z2 (/ bin sides), density, volume / V
 inline constexpr int kCandFeatures = 10;  // x1 y1 z1 x2 y2 z2 (/ sides), rotated, volume / V,
@@ -49,6 +51,9 @@ struct StateView {
   Item item;
 };
 
+// The view of an environment's current state (its packed boxes, candidates and current item).
+StateView View(const Environment& env);
+
 // Sets obs->*_offsets for states with the given counts (a serial prefix sum) and the totals.
 // counts: (n) boxes and candidates per state. Precondition: the arrays are large enough.
 void LayoutObservation(int32_t n, const int32_t* num_boxes, const int32_t* num_candidates,
@@ -59,4 +64,4 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& state, BatchOb
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
                          BatchObservation* obs);
 
-}  // namespace packtree::rollout
+}  // namespace packtree::model

@@ -1,8 +1,35 @@
-#include "rollout/observation.h"
+#include "model/observation.h"
 
 #include <cstring>
 
-namespace packtree::rollout {
+namespace packtree::model {
+
+StateView View(const Environment& env) {
+  const PackingState& st = env.state();
+  const CandidateSet& c = env.candidates();
+  StateView v;
+  v.num_boxes = st.num_boxes();
+  v.box_x = st.box_x();
+  v.box_y = st.box_y();
+  v.box_z = st.box_z();
+  v.box_l = st.box_l();
+  v.box_w = st.box_w();
+  v.box_h = st.box_h();
+  v.box_density = st.box_density();
+  v.num_candidates = c.n;
+  v.cand_x = c.x.data();
+  v.cand_y = c.y.data();
+  v.cand_z = c.z.data();
+  v.cand_l = c.l.data();
+  v.cand_w = c.w.data();
+  v.cand_h = c.h.data();
+  v.cand_orientation = c.orientation.data();
+  v.cand_source = c.source.data();
+  v.cand_support = c.support.data();
+  v.cand_gap = c.gap.data();
+  v.item = env.current_item();
+  return v;
+}
 
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
                          BatchObservation* obs) {
@@ -104,4 +131,4 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& v, BatchObserv
   obs->item_node[b] = node;
 }
 
-}  // namespace packtree::rollout
+}  // namespace packtree::model

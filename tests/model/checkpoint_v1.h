@@ -8,7 +8,7 @@
 
 #include "core/status.h"
 
-namespace packtree::train::testing {
+namespace packtree::model::testing {
 
 enum class Version1Layout {
   kWallTimeOnly,  // the first layout (commits before 5758e0e): counters end at the wall time
@@ -21,4 +21,4 @@ enum class Version1Layout {
 // resealed.
 Status RewriteAsVersion1(const std::string& path, Version1Layout layout, int extra = 0);
 
-}  // namespace packtree::train::testing
+}  // namespace packtree::model::testing

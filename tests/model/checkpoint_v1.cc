@@ -1,12 +1,12 @@
-#include "tests/train/checkpoint_v1.h"
+#include "tests/model/checkpoint_v1.h"
 
 #include <hdf5.h>
 
 #include <vector>
 
-#include "train/checkpoint.h"
+#include "model/checkpoint.h"
 
-namespace packtree::train::testing {
+namespace packtree::model::testing {
 
 Status RewriteAsVersion1(const std::string& path, Version1Layout layout, int extra) {
   StatusOr<Checkpoint> c = LoadCheckpoint(path);
@@ -34,11 +34,10 @@ Status RewriteAsVersion1(const std::string& path, Version1Layout layout, int ext
     ok = ok && H5Adelete(f, name) >= 0;
   const hsize_t n = counters.size();
   hid_t space = H5Screate_simple(1, &n, nullptr);
-  hid_t ds = H5Dcreate2(f, "counters", H5T_STD_I64LE, space, H5P_DEFAULT, H5P_DEFAULT,
-                        H5P_DEFAULT);
+  hid_t ds = H5Dcreate2(f, "counters", H5T_STD_I64LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
   ok = ok && ds >= 0 &&
-       (n == 0 || H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                           counters.data()) >= 0);
+       (n == 0 ||
+        H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, counters.data()) >= 0);
   H5Dclose(ds);
   H5Sclose(space);
   const int32_t one = 1;
@@ -50,4 +49,4 @@ Status RewriteAsVersion1(const std::string& path, Version1Layout layout, int ext
   return SealCheckpointFile(path);
 }
 
-}  // namespace packtree::train::testing
+}  // namespace packtree::model::testing

@@ -1,4 +1,6 @@
-// Checkpoints in HDF5 (docs/checkpoint_format.md): parameters, optimizer state, step counters,
+// Checkpoints in HDF5 (docs/checkpoint_format.md), one unit of the model layer: `packtree train`
+// writes them, every reader of a trained network (NetworkPolicy, the coming deploy runtime)
+// loads them without the trainer. Parameters, optimizer state, step counters,
 // the generators' state, the resolved config as JSON, a schema version, and a checksum over the
 // parameter bytes. Written atomically (temporary file, then rename).
 #pragma once
@@ -9,7 +11,7 @@
 
 #include "core/status.h"
 
-namespace packtree::train {
+namespace packtree::model {
 
 // The schema this build writes, and the oldest it reads (docs/checkpoint_format.md: version 1
 // kept the trainer's state in one positional `counters` list, read by its two layouts).
@@ -71,4 +73,4 @@ StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,
                                     const std::vector<int32_t>& expected_rows = {},
                                     const std::vector<int32_t>& expected_cols = {});
 
-}  // namespace packtree::train
+}  // namespace packtree::model

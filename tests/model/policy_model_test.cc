@@ -1,0 +1,152 @@
+// PolicyModel: the parameter layout of each encoder, and the denoiser inside that layout: a spec
+// with a denoiser has exactly the layout of one without (every committed checkpoint's) plus the
+// denoiser's tensors after it, and its samples are drawn on the hbar of the model's own Forward.
+#include "model/policy_model.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "core/environment.h"
+#include "core/item_source.h"
+#include "model/observation.h"
+
+namespace packtree::model {
+namespace {
+
+bool Has(const std::vector<std::string>& v, const std::string& n) {
+  return std::find(v.begin(), v.end(), n) != v.end();
+}
+
+TEST(PolicyModel, ReferenceBuildsTheAttentionEncoder) {
+  const Setting s = *NamedSetting("pct-s1");
+  ModelSpec sw, ref;
+  ref.encoder = Encoder::kReference;
+  PolicyModel a(sw, s, 2, true), b(ref, s, 2, true);
+  const std::vector<std::string> na = a.ParamNames(), nb = b.ParamNames();
+  EXPECT_TRUE(Has(na, "policy.gan.w"));
+  EXPECT_FALSE(Has(na, "policy.attn.wqkv"));
+  EXPECT_TRUE(Has(nb, "policy.attn.wqkv"));
+  EXPECT_TRUE(Has(nb, "policy.attn.wo"));
+  EXPECT_FALSE(Has(nb, "policy.gan.w"));
+  // Same embedding and heads; the encoders: Wqkv + Wo + FF (32,960) vs W + a_src + a_dst + FF
+  // (20,800) at dim 64, ff_hidden 128.
+  EXPECT_EQ(b.store().size() - a.store().size(), 32960 - 20800);
+}
+
+// Two mid-episode pct-s1 states (a few first-candidate steps into sequences 0 and 1).
+struct TwoStates {
+  Setting setting = *NamedSetting("pct-s1");
+  Environment env0{setting}, env1{setting};
+  BatchObservation obs;
+  TwoStates() {
+    Environment* envs[2] = {&env0, &env1};
+    for (int k = 0; k < 2; ++k) {
+      PACKTREE_CHECK(envs[k]->Reset(*GenerateSequence(setting, 1, k), 7 + k).ok());
+      for (int step = 0; step < 3 + 2 * k; ++step) PACKTREE_CHECK(envs[k]->Step(0).ok());
+    }
+    AllocateObservation(2, setting.capacity.max_items, setting.capacity.max_candidates, &obs);
+    const int32_t nb[2] = {env0.num_packed(), env1.num_packed()};
+    const int32_t nc[2] = {env0.candidates().n, env1.candidates().n};
+    LayoutObservation(2, nb, nc, &obs);
+    for (int k = 0; k < 2; ++k) WriteStateRows(setting.bin, k, View(*envs[k]), &obs);
+  }
+};
+
+TEST(PolicyModel, TheDenoiserComesAfterTodaysLayoutAndLeavesItUnchanged) {
+  const Setting s = *NamedSetting("pct-s1");
+  for (Encoder encoder : {Encoder::kSwGan, Encoder::kReference}) {
+    ModelSpec plain;
+    plain.encoder = encoder;
+    ModelSpec with = plain;
+    with.denoiser.emplace();
+    PolicyModel a(plain, s, 2, false), b(with, s, 2, false);
+    EXPECT_EQ(a.denoiser(), nullptr);
+    ASSERT_NE(b.denoiser(), nullptr);
+    const std::vector<std::string> na = a.ParamNames(), nb = b.ParamNames();
+    const std::vector<int32_t> ra = a.ParamRows(), rb = b.ParamRows();
+    const std::vector<int32_t> ca = a.ParamCols(), cb = b.ParamCols();
+    ASSERT_GT(nb.size(), na.size());
+    for (size_t i = 0; i < na.size(); ++i) {  // today's tensors first, same names, shapes, offsets
+      EXPECT_EQ(nb[i], na[i]);
+      EXPECT_EQ(rb[i], ra[i]);
+      EXPECT_EQ(cb[i], ca[i]);
+      EXPECT_EQ(b.store().slice(static_cast<int>(i)).offset,
+                a.store().slice(static_cast<int>(i)).offset);
+    }
+    for (size_t i = na.size(); i < nb.size(); ++i)
+      EXPECT_EQ(nb[i].rfind("denoiser.", 0), 0u) << nb[i];
+    EXPECT_EQ(nb[na.size()], "denoiser.time_embedding");
+    // The denoiser's tensors, as kernels::Denoiser registers them on its own.
+    kernels::ParameterStore<float> alone;
+    kernels::Denoiser<float> d(&alone, "denoiser", with.DenoiserConfig(2));
+    alone.Finalize();
+    EXPECT_EQ(b.store().size() - a.store().size(), alone.size());
+    // Init draws the network's values first, exactly as without the denoiser.
+    kernels::Rng ra_init(5), rb_init(5);
+    a.Init(ra_init, a.store().data());
+    b.Init(rb_init, b.store().data());
+    EXPECT_TRUE(
+        std::equal(a.store().data(), a.store().data() + a.store().size(), b.store().data()));
+  }
+}
+
+TEST(PolicyModel, TheDenoiserSamplesOnTheModelsHbar) {
+  TwoStates t;
+  ModelSpec spec;
+  spec.denoiser.emplace();
+  spec.denoiser->samples = 5;
+  spec.denoiser->steps = 20;
+  PolicyModel m(spec, t.setting, 2, false);
+  kernels::Rng init(11);
+  m.Init(init, m.store().data());
+  std::vector<float> log_probs(t.obs.num_candidates), values(2);
+  m.Forward(m.store().data(), t.obs, log_probs.data(), values.data(), false);
+  const int dim = spec.dim, rows = 2 * spec.denoiser->samples;
+  const std::vector<float> hbar(m.net().hbar(), m.net().hbar() + 2 * dim);
+
+  std::vector<kernels::Rng> rngs = {kernels::Rng(3, 0), kernels::Rng(3, 1)};
+  std::vector<float> out(rows * 6, -1.0f);
+  m.SampleDenoiser(m.store().data(), rngs.data(), out.data());
+  for (float v : out) EXPECT_TRUE(std::isfinite(v));
+
+  // The same samples from a denoiser of its own, given the model's denoiser tensors and hbar.
+  kernels::ParameterStore<float> alone;
+  kernels::Denoiser<float> d(&alone, "denoiser", spec.DenoiserConfig(2));
+  alone.Finalize();
+  const int first = m.store().size() - alone.size();  // the denoiser is the last part
+  std::copy(m.store().data() + first, m.store().data() + m.store().size(), alone.data());
+  std::vector<kernels::Rng> rngs2 = {kernels::Rng(3, 0), kernels::Rng(3, 1)};
+  std::vector<float> expected(rows * 6);
+  d.Sample(alone.data(), 2, spec.denoiser->samples, hbar.data(), rngs2.data(), expected.data());
+  EXPECT_EQ(out, expected);
+
+  // It is conditioned on that hbar: another state's hbar gives other samples.
+  std::vector<float> swapped(hbar.begin() + dim, hbar.end());
+  swapped.insert(swapped.end(), hbar.begin(), hbar.begin() + dim);
+  std::vector<kernels::Rng> rngs3 = {kernels::Rng(3, 0), kernels::Rng(3, 1)};
+  std::vector<float> other(rows * 6);
+  d.Sample(alone.data(), 2, spec.denoiser->samples, swapped.data(), rngs3.data(), other.data());
+  EXPECT_NE(other, expected);
+  // And the policy's outputs do not depend on the denoiser being there.
+  ModelSpec plain;
+  PolicyModel p(plain, t.setting, 2, false);
+  std::copy(m.store().data(), m.store().data() + p.store().size(), p.store().data());
+  std::vector<float> lp2(t.obs.num_candidates), v2(2);
+  p.Forward(p.store().data(), t.obs, lp2.data(), v2.data(), false);
+  EXPECT_EQ(lp2, log_probs);
+  EXPECT_EQ(v2, values);
+}
+
+TEST(PolicyModel, GreedyCandidateIsTheFirstHighest) {
+  const float lp[] = {-3.0f, -0.5f, -2.0f, -0.5f};
+  EXPECT_EQ(GreedyCandidate(lp, 4), 1);
+  EXPECT_EQ(GreedyCandidate(lp, 1), 0);
+  EXPECT_EQ(GreedyCandidate(lp + 2, 2), 1);
+}
+
+}  // namespace
+}  // namespace packtree::model
