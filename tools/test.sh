@@ -7,15 +7,17 @@
 #   3. ThreadSanitizer build, the rollout and train tests on one CPU (the HDF5 writer thread and
 #      other std::threads; oneTBB is not instrumented, see docs/reliability.md);
 #   4. libFuzzer build (clang, ASan + UBSan), every fuzz target for PACKTREE_FUZZ_SECONDS (60)
-#      from its committed seed corpus.
+#      from its committed seed corpus;
+#   5. the model layer alone (-DPACKTREE_BUILD_ROLLOUT=OFF: no oneTBB is even searched for), its
+#      tests (label model), among them the model-only online episode program.
 # Prints ctest's summary for each ctest run and a time per stage. Every stage runs even if an
 # earlier one failed; the exit status is non-zero if any failed.
-# Set PACKTREE_TEST_STAGES to a subset of "release asan tsan fuzz" to run only those.
+# Set PACKTREE_TEST_STAGES to a subset of "release asan tsan fuzz model" to run only those.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
 start=$(date +%s)
-stages=${PACKTREE_TEST_STAGES:-release asan tsan fuzz}
+stages=${PACKTREE_TEST_STAGES:-release asan tsan fuzz model}
 export PACKTREE_STRESS_STEPS=${PACKTREE_STRESS_STEPS:-1000000}
 fuzz_seconds=${PACKTREE_FUZZ_SECONDS:-60}
 failed=()
@@ -77,10 +79,22 @@ fuzz() {
   bash tests/fuzz/run_fuzzers.sh build-fuzz "$fuzz_seconds" "$jobs"
 }
 
+model() {
+  # The robot PC's build: core, kernels and model without rollout/train/tools (docs/architecture.md).
+  cmake -S . -B build-model -DCMAKE_BUILD_TYPE=Release -DPACKTREE_BUILD_ROLLOUT=OFF \
+        -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
+  if grep -q '^TBB_DIR:PATH=/' build-model/CMakeCache.txt; then
+    echo "test.sh: the model-only build looked up oneTBB"; exit 1
+  fi
+  cmake --build build-model -j"$jobs"
+  cd build-model && ctest --output-on-failure -j"$jobs" -L model
+}
+
 if want release; then run_stage "Release build and tests" release; fi
 if want asan; then run_stage "AddressSanitizer + UndefinedBehaviorSanitizer build and tests" asan; fi
 if want tsan; then run_stage "ThreadSanitizer build, rollout and train tests" tsan; fi
 if want fuzz; then run_stage "libFuzzer build and ${fuzz_seconds} s per fuzz target" fuzz; fi
+if want model; then run_stage "Model layer alone (no rollout, train, oneTBB) and its tests" model; fi
 
 for t in "${timing[@]}"; do echo "== time: $t"; done
 total=$(( $(date +%s) - start ))
