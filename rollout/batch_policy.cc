@@ -30,24 +30,19 @@ std::string CorePolicyAdapter::name() const { return impl_->prototype->name(); }
 
 Status CorePolicyAdapter::Act(const EnvBatch& batch, int32_t* actions) {
   std::vector<Status> status(batch.size());
-  tbb::parallel_for(tbb::blocked_range<int32_t>(0, batch.size(), 16),
-                    [&](const tbb::blocked_range<int32_t>& r) {
-                      auto& policy = impl_->clones.local();
-                      if (!policy) policy = impl_->prototype->Clone();
-                      for (int32_t b = r.begin(); b < r.end(); ++b) {
-                        const Environment& env = batch.env(b);
-                        Rng rng(EpisodeSeed(impl_->seed, batch.episode_id(b)), env.item_index());
-                        const Decision d = policy->Decide(env, rng);
-                        actions[b] = d.candidate;
-                        if (d.candidate >= 0) continue;
-                        const CandidateSet& c = env.candidates();
-                        for (int32_t i = 0; i < c.n && actions[b] < 0; ++i)
-                          if (c.placement(i) == d.placement) actions[b] = i;
-                        if (actions[b] < 0)
-                          status[b] = InvalidArgument("policy " + policy->name() +
-                                                      " chose a placement outside the candidates");
-                      }
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<int32_t>(0, batch.size(), 16), [&](const tbb::blocked_range<int32_t>& r) {
+        auto& policy = impl_->clones.local();
+        if (!policy) policy = impl_->prototype->Clone();
+        for (int32_t b = r.begin(); b < r.end(); ++b) {
+          const Environment& env = batch.env(b);
+          Rng rng(EpisodeSeed(impl_->seed, batch.episode_id(b)), env.item_index());
+          StatusOr<int32_t> a =
+              CandidateIndex(policy->Decide(env, rng), env.candidates(), policy->name());
+          actions[b] = a.ok() ? *a : -1;
+          if (!a.ok()) status[b] = a.status();
+        }
+      });
   for (const Status& s : status)
     if (!s.ok()) return s;
   return Status::Ok();

@@ -39,23 +39,24 @@ Status Trainer::Setup() {
   cap.boxes = transitions * setting_.capacity.max_items;
   cap.candidates = transitions * setting_.capacity.max_candidates;
   replay_ = std::make_unique<ReplayBuffer>(setting_.bin, cap);
+  const model::ModelSpec spec = ModelSpecOf(config_);
   act_model_ = std::make_unique<PolicyModel>(
-      config_, setting_, std::max(config_.num_envs, config_.val_sequences), false);
+      spec, setting_, std::max(config_.num_envs, config_.val_sequences), false);
   // A2C takes the whole iteration as one minibatch.
   const int32_t max_minibatch =
       config_.algorithm == "a2c" ? static_cast<int32_t>(transitions) : config_.minibatch;
   const int32_t chunk_states = std::min(kGradChunk, max_minibatch);
   lanes_.resize(threads_);
   for (Lane& lane : lanes_) {
-    lane.model = std::make_unique<PolicyModel>(config_, setting_, chunk_states, true);
-    rollout::AllocateObservation(chunk_states, setting_.capacity.max_items,
-                                 setting_.capacity.max_candidates, &lane.obs);
+    lane.model = std::make_unique<PolicyModel>(spec, setting_, chunk_states, true);
+    model::AllocateObservation(chunk_states, setting_.capacity.max_items,
+                               setting_.capacity.max_candidates, &lane.obs);
   }
   const int32_t max_chunks = (max_minibatch + kGradChunk - 1) / kGradChunk;
   chunk_grads_.resize(max_chunks);
   chunk_stats_.resize(max_chunks);
   Rng init_rng(config_.seed, kInitStream);
-  act_model_->net().Init(init_rng, act_model_->store().data());
+  act_model_->Init(init_rng, act_model_->store().data());
   kernels::AdamConfig ac;
   ac.learning_rate = config_.learning_rate;
   ac.max_grad_norm = config_.max_grad_norm;

@@ -18,10 +18,6 @@ int32_t SampleRow(const float* log_probs, int32_t n, double u) {
   return n - 1;
 }
 
-int32_t ArgMax(const float* v, int32_t n) {
-  return static_cast<int32_t>(std::max_element(v, v + n) - v);
-}
-
 }  // namespace
 
 Status Trainer::Rollout() {
@@ -29,7 +25,7 @@ Status Trainer::Rollout() {
   const bool bc = heuristic_ && progress_.updates < config_.warm_updates;
   replay_->Clear();
   for (int32_t t = 0; t < config_.horizon; ++t) {
-    const rollout::BatchObservation& obs = env_->observation();
+    const model::BatchObservation& obs = env_->observation();
     act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < n; ++b) {
       const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
@@ -39,12 +35,10 @@ Status Trainer::Rollout() {
       if (bc) {
         const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
         Rng hr(config_.seed + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
-        const Decision d = heuristic_->Decide(env, hr);
-        int32_t a = d.candidate;
-        if (a < 0)
-          for (int32_t i = 0; i < nc && a < 0; ++i)
-            if (env.candidates().placement(i) == d.placement) a = i;
-        heuristic_actions_[b] = a;
+        // A heuristic placement outside the candidates gives this step no imitation label (-1).
+        const StatusOr<int32_t> a =
+            CandidateIndex(heuristic_->Decide(env, hr), env.candidates(), heuristic_->name());
+        heuristic_actions_[b] = a.ok() ? *a : -1;
       }
       slot_actions_[b].push_back(actions_[b]);
     }
@@ -109,11 +103,11 @@ StatusOr<double> Trainer::Validate() {
   std::vector<double> uti(v, -1.0);
   int32_t remaining = v;
   while (remaining > 0) {
-    const rollout::BatchObservation& obs = val.observation();
+    const model::BatchObservation& obs = val.observation();
     act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < v; ++b)
-      actions_[b] = ArgMax(log_probs_.data() + obs.cand_offsets[b],
-                           obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
+      actions_[b] = model::GreedyCandidate(log_probs_.data() + obs.cand_offsets[b],
+                                           obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
     PACKTREE_RETURN_IF_ERROR(val.Step(actions_.data()));
     for (const auto& f : val.TakeFinished())
       if (f.episode_id < v && uti[f.episode_id] < 0) {

@@ -3,7 +3,7 @@
 #include <fstream>
 
 #include "core/formats.h"
-#include "train/checkpoint.h"
+#include "model/checkpoint.h"
 #include "train/internal/trainer_impl.h"
 
 namespace packtree::train::internal {

@@ -37,7 +37,7 @@ void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_
   const int32_t total = static_cast<int32_t>(batch.size());
   Lane& lane = lanes_[lane_id];
   PolicyModel& model = *lane.model;
-  rollout::BatchObservation& obs = lane.obs;
+  model::BatchObservation& obs = lane.obs;
   const int64_t* idx = batch.data() + c0;
   replay_->Gather(idx, k, &obs);
   lane.lp.resize(obs.num_candidates);

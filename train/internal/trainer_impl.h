@@ -18,14 +18,20 @@
 #include "core/random.h"
 #include "kernels/losses.h"
 #include "kernels/optimizer.h"
+#include "model/checkpoint.h"
+#include "model/policy_model.h"
 #include "rollout/env_batch.h"
-#include "train/network.h"
 #include "train/plot.h"
 #include "train/replay_buffer.h"
 #include "train/replay_io.h"
 #include "train/trainer.h"
 
 namespace packtree::train::internal {
+
+using model::Checkpoint;
+using model::LoadCheckpoint;
+using model::PolicyModel;
+using model::SaveCheckpoint;
 
 using Clock = std::chrono::steady_clock;
 
@@ -89,7 +95,7 @@ class Trainer {
   // chunk. A lane computes chunks one after another; the chunk, not the lane, owns the result.
   struct Lane {
     std::unique_ptr<PolicyModel> model;
-    rollout::BatchObservation obs;
+    model::BatchObservation obs;
     std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
     std::vector<int32_t> act;
   };
