@@ -24,7 +24,7 @@ packtree_add_library(model
 # nlohmann-json is header-only and used by .cc files only (model/internal/config_json.h), but
 # train/config.cc includes that header too, so it is public.
 target_link_libraries(packtree_model PUBLIC nlohmann_json::nlohmann_json)
-# model/internal/hdf5_util.h includes <hdf5.h> and train/replay_io.cc includes it: HDF5's headers
+# model/internal/hdf5_util.h includes <hdf5.h> and the replay files (train/internal/replay_schema.h) include it: HDF5's headers
 # are public to the packtree libraries; zlib's crc32 serves the checkpoint checksums.
 target_link_libraries(packtree_model PUBLIC packtree_hdf5 PRIVATE ZLIB::ZLIB)
 

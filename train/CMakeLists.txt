@@ -5,7 +5,9 @@ packtree_add_library(train
     config.cc
     plot.cc
     replay_buffer.cc
-    replay_io.cc
+    replay_writer.cc
+    replay_reader.cc
+    replay_verify.cc
     trainer.cc
     trainer_rollout.cc
     trainer_update.cc

@@ -1,5 +1,5 @@
 // HDF5 plumbing shared by the checkpoint file (model/checkpoint.cc) and the replay file
-// (train/replay_io.cc): error-stack silencing, an owning identifier, fixed-length UTF-8 string
+// (train/internal/replay_schema.h): error-stack silencing, an owning identifier, fixed-length UTF-8 string
 // attributes. Internal: not part of the model layer's interface (only .cc files include it).
 #pragma once
 
