@@ -167,6 +167,9 @@ int Inspect(const ReplayOptions& o) {
   const Distribution du = Describe(util), dp = Describe(packed), dr = Describe(ret);
 
   nlohmann::json config = nlohmann::json::parse(d.config_json, nullptr, false);
+  const int64_t proposer_rows =
+      std::count(d.cand_source.begin(), d.cand_source.end(),
+                 static_cast<uint8_t>(CandidateSource::kProposer));
   if (o.json) {
     nlohmann::json j;
     j["file"] = o.file;
@@ -176,6 +179,7 @@ int Inspect(const ReplayOptions& o) {
     j["transitions"] = d.size();
     j["box_rows"] = d.box_x.size();
     j["candidate_rows"] = d.cand_x.size();
+    j["proposer_candidate_rows"] = proposer_rows;
     j["episodes"] = {{"finished", d.episodes.size()}, {"running", running.size()}};
     j["utilization"] = ToJson(du);
     j["num_packed"] = ToJson(dp);
@@ -199,8 +203,9 @@ int Inspect(const ReplayOptions& o) {
                 name.is_string() ? name.get<std::string>().c_str() : name.dump().c_str(),
                 overrides.empty() ? "" : " with ", overrides.c_str());
   }
-  std::printf("%-16s %lld (%zu box rows, %zu candidate rows)\n", "transitions",
-              static_cast<long long>(d.size()), d.box_x.size(), d.cand_x.size());
+  std::printf("%-16s %lld (%zu box rows, %zu candidate rows, %lld of them from a proposer)\n",
+              "transitions", static_cast<long long>(d.size()), d.box_x.size(), d.cand_x.size(),
+              static_cast<long long>(proposer_rows));
   std::printf("%-16s %zu finished, %zu still running\n", "episodes", d.episodes.size(),
               running.size());
   if (!d.episodes.empty()) {

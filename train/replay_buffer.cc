@@ -43,9 +43,9 @@ ReplayBuffer::ReplayBuffer(const Size3& bin, const ReplayCapacity& cap) : bin_(b
   AllocateColumn(&placement_, t);
   AllocateColumn(&item_, t);
   for (auto* v : {&box_begin_, &cand_begin_, &block_begin_}) AllocateColumn(v, t);
-  // StateBlock::Bytes(k, m) <= kBoxBytes k + (kCandBytes + 1) m + 3 for every transition.
+  // StateBlock::Bytes(k, m) <= kBoxBytes k + (kCandBytes + 2) m + 3 for every transition.
   AllocateColumn(&arena_, StateBlock::kBoxBytes * cap.boxes +
-                              (StateBlock::kCandBytes + 1) * cap.candidates + 3 * t);
+                              (StateBlock::kCandBytes + 2) * cap.candidates + 3 * t);
 }
 
 void ReplayBuffer::Clear() {
@@ -85,13 +85,13 @@ Status ReplayBuffer::PrepareAppend(const rollout::EnvBatch& batch, const int32_t
     return CapacityExceeded("replay buffer full (" + std::to_string(n_) + " transitions of " +
                             std::to_string(cap_.transitions) + "); raise replay.capacity");
   // Slot b's block starts after the blocks of slots 0..b-1, whose sizes follow from the row
-  // offsets (StateBlock::Bytes) but for each slot's padded orientation bytes (pad_before[b]: those
+  // offsets (StateBlock::Bytes) but for each slot's padded byte columns (pad_before[b]: those
   // of the slots before b, one serial pass).
   j.pad_before.resize(n + 1);
   j.pad_before[0] = 0;
   for (int32_t b = 0; b < n; ++b)
     j.pad_before[b + 1] =
-        j.pad_before[b] + StateBlock::OrientationBytes(j.cand_off[b + 1] - j.cand_off[b]);
+        j.pad_before[b] + StateBlock::ByteColumnBytes(j.cand_off[b + 1] - j.cand_off[b]);
   const int64_t need_bytes =
       StateBlock::kBoxBytes * need_boxes + StateBlock::kCandBytes * need_cands + j.pad_before[n];
   PACKTREE_CHECK(arena_used_ + need_bytes <= static_cast<int64_t>(arena_.size()));
@@ -199,8 +199,14 @@ void StateBlock::Write(const model::StateView& v, unsigned char* p) {
   p = Put(p, v.cand_support, m);
   p = Put(p, v.cand_gap, m);
   p = Put(p, v.cand_orientation, m);
+  if (v.cand_source) {
+    p = Put(p, v.cand_source, m);
+  } else {  // a view without the column: every candidate from the scheme
+    std::memset(p, static_cast<int>(CandidateSource::kScheme), static_cast<size_t>(m));
+    p += m;
+  }
   std::memset(p, 0,
-              static_cast<size_t>(OrientationBytes(m) - m));  // padding: always the same bytes
+              static_cast<size_t>(ByteColumnBytes(m) - 2 * m));  // padding: always the same bytes
 }
 
 model::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m, const Item& item) {
@@ -227,6 +233,7 @@ model::StateView StateBlock::View(const unsigned char* p, int32_t k, int32_t m, 
   v.cand_support = reinterpret_cast<const float*>(c + 6 * m);
   v.cand_gap = reinterpret_cast<const float*>(c + 7 * m);
   v.cand_orientation = reinterpret_cast<const int8_t*>(c + 8 * m);
+  v.cand_source = reinterpret_cast<const uint8_t*>(c + 8 * m) + m;
   v.item = item;
   return v;
 }

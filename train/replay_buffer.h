@@ -40,15 +40,16 @@ struct EpisodeRecord {
 };
 
 // One transition's rows in the arena, column after column: box x y z l w h (int32) and density
-// (float) of its k boxes, then candidate x y z l w h (int32), support and gap (float) and
-// orientation (int8) of its m candidates, padded to 4 bytes.
+// (float) of its k boxes, then candidate x y z l w h (int32), support and gap (float),
+// orientation (int8) and source (uint8, core CandidateSource) of its m candidates, padded to 4
+// bytes.
 struct StateBlock {
   static constexpr int64_t kBoxBytes = 28;   // 6 int32 + 1 float per box
-  static constexpr int64_t kCandBytes = 32;  // 6 int32 + 2 float per candidate (+ orientation)
-  // The m orientation bytes, padded so that the next block starts 4-byte aligned.
-  static constexpr int64_t OrientationBytes(int64_t m) { return (m + 3) & ~int64_t{3}; }
+  static constexpr int64_t kCandBytes = 32;  // 6 int32 + 2 float per candidate (+ 2 bytes)
+  // The m orientation and m source bytes, padded so that the next block starts 4-byte aligned.
+  static constexpr int64_t ByteColumnBytes(int64_t m) { return (2 * m + 3) & ~int64_t{3}; }
   static constexpr int64_t Bytes(int64_t k, int64_t m) {
-    return kBoxBytes * k + kCandBytes * m + OrientationBytes(m);
+    return kBoxBytes * k + kCandBytes * m + ByteColumnBytes(m);
   }
   // A view of the block at `p` (4-byte aligned) holding k boxes and m candidates.
   static model::StateView View(const unsigned char* p, int32_t k, int32_t m, const Item& item);
@@ -129,7 +130,7 @@ class ReplayBuffer {
     const float *values = nullptr, *log_probs = nullptr;
     const int32_t *box_off = nullptr, *cand_off = nullptr;  // (B + 1) row offsets of the slots
     std::vector<int32_t> own_box_off, own_cand_off;  // when the batch has no observation layout
-    std::vector<int64_t> pad_before;  // (B + 1) padded orientation bytes of the slots before b
+    std::vector<int64_t> pad_before;  // (B + 1) padded byte columns of the slots before b
     int64_t first = 0, box0 = 0, cand0 = 0, arena0 = 0;
   };
   // Checks the capacity, reserves the rows of every slot of `batch` and fills job_.

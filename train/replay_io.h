@@ -40,7 +40,10 @@
 
 namespace packtree::train {
 
-inline constexpr int kReplaySchemaVersion = 1;
+// The schema this build writes, and the oldest it reads: version 1 files have no
+// /candidates/source column and read as all-scheme candidates (docs/replay_format.md).
+inline constexpr int kReplaySchemaVersion = 2;
+inline constexpr int kReplayOldestSchemaVersion = 1;
 
 struct ReplayWriterOptions {
   // Deflate level after the shuffle filter, 0 (store) .. 9. On pct-s2 rows 1 gives files ~7.6x
@@ -99,6 +102,7 @@ struct ReplayPools {
   std::vector<float> box_density;                                       // (box rows)
   std::vector<int32_t> cand_x, cand_y, cand_z, cand_l, cand_w, cand_h;  // (candidate rows)
   std::vector<int8_t> cand_orientation;                                 // (candidate rows)
+  std::vector<uint8_t> cand_source;  // (candidate rows) core CandidateSource (0: the scheme)
   std::vector<float> cand_support, cand_gap;  // (candidate rows) fit descriptors
 };
 

@@ -71,9 +71,11 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
   StatusOr<std::vector<int32_t>> schema = ReadIntAttribute(f, "schema_version");
   if (!schema.ok()) return DataLoss(where + schema.status().message());
   d.schema_version = (*schema)[0];
-  if (d.schema_version != kReplaySchemaVersion)
+  if (d.schema_version < kReplayOldestSchemaVersion || d.schema_version > kReplaySchemaVersion)
     return FailedPrecondition(where + "schema version " + std::to_string(d.schema_version) +
-                              ", this build reads version " + std::to_string(kReplaySchemaVersion));
+                              ", this build reads versions " +
+                              std::to_string(kReplayOldestSchemaVersion) + " to " +
+                              std::to_string(kReplaySchemaVersion));
   StatusOr<std::vector<int32_t>> bin = ReadIntAttribute(f, "bin");
   if (!bin.ok() || bin->size() != 3) return DataLoss(where + "attribute 'bin' is missing or bad");
   d.bin = {(*bin)[0], (*bin)[1], (*bin)[2]};
@@ -137,6 +139,15 @@ StatusOr<ReplayData> ReadReplay(const std::string& path) {
   PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandW, nc, &d.cand_w, where));
   PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandH, nc, &d.cand_h, where));
   PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandOrientation, nc, &d.cand_orientation, where));
+  if (d.schema_version >= 2) {
+    PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandSource, nc, &d.cand_source, where));
+    for (int64_t i = 0; i < nc; ++i)
+      if (d.cand_source[i] > static_cast<uint8_t>(CandidateSource::kProposer))
+        return DataLoss(where + "candidate row " + std::to_string(i) + " has source " +
+                        std::to_string(d.cand_source[i]) + " (known: 0 scheme, 1 proposer)");
+  } else {  // version 1: every candidate came from the setting's scheme
+    d.cand_source.assign(static_cast<size_t>(nc), static_cast<uint8_t>(CandidateSource::kScheme));
+  }
   PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandSupport, nc, &d.cand_support, where));
   PACKTREE_RETURN_IF_ERROR(ReadRows(f, kCandGap, nc, &d.cand_gap, where));
 
@@ -184,6 +195,7 @@ model::StateView ReplayData::View(int64_t t) const {
   v.cand_w = cand_w.data() + c;
   v.cand_h = cand_h.data() + c;
   v.cand_orientation = cand_orientation.data() + c;
+  v.cand_source = cand_source.data() + c;
   v.cand_support = cand_support.data() + c;
   v.cand_gap = cand_gap.data() + c;
   v.item = item[t];

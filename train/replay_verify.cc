@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "core/environment.h"
 #include "rollout/env_batch.h"
@@ -49,6 +50,8 @@ StatusOr<ReplayVerification> VerifyReplay(const ReplayData& d) {
     return v;
   };
   Environment env(setting);
+  std::vector<Box3> proposals;  // per step: the stored proposer rows
+  std::vector<AdmitResult> admitted;
   for (auto& [e, ts] : by_episode) {
     std::stable_sort(ts.begin(), ts.end(),
                      [&](int64_t a, int64_t b) { return d.step[a] < d.step[b]; });
@@ -94,6 +97,28 @@ StatusOr<ReplayVerification> VerifyReplay(const ReplayData& d) {
                       "placed box " + std::to_string(i) + ": stored " + Show(stored) +
                           ", re-simulated " + Show(got));
       }
+      // Proposals (rows whose source is not the scheme) are inputs of the step that re-simulation
+      // cannot derive: they are offered again after the scheme's candidates, as the proposer
+      // offered them, and each must be admitted.
+      proposals.clear();
+      for (int32_t i = 0; i < d.num_candidates[t]; ++i) {
+        const int64_t row = d.cand_begin[t] + i;
+        if (d.cand_source[row] != static_cast<uint8_t>(CandidateSource::kScheme))
+          proposals.push_back(d.candidate(row));
+      }
+      if (!proposals.empty()) {
+        admitted.assign(proposals.size(), AdmitResult::kAdmitted);
+        const int32_t np = static_cast<int32_t>(proposals.size());
+        StatusOr<int32_t> n =
+            env.AdmitCandidates(proposals.data(), np, CandidateSource::kProposer, admitted.data());
+        if (!n.ok())
+          return fail(e, step, "cannot offer the stored proposals: " + n.status().message());
+        for (int32_t i = 0; i < np; ++i)
+          if (admitted[i] != AdmitResult::kAdmitted)
+            return fail(e, step,
+                        "stored proposal " + Show(proposals[i]) + " is not admitted (" +
+                            ToString(admitted[i]) + ")");
+      }
       const CandidateSet& c = env.candidates();
       if (c.n != d.num_candidates[t])
         return fail(e, step,
@@ -105,6 +130,11 @@ StatusOr<ReplayVerification> VerifyReplay(const ReplayData& d) {
           return fail(e, step,
                       "candidate " + std::to_string(i) + ": stored " + Show(d.candidate(row)) +
                           ", re-simulated " + Show(c.placement(i)));
+        if (c.source[i] != d.cand_source[row])
+          return fail(e, step,
+                      "candidate " + std::to_string(i) + ": stored source " +
+                          std::to_string(d.cand_source[row]) + ", re-simulated " +
+                          std::to_string(c.source[i]));
         if (c.support[i] != d.cand_support[row] || c.gap[i] != d.cand_gap[row]) {
           char s[160];
           std::snprintf(s, sizeof s,

@@ -302,8 +302,8 @@ Status ReplayWriter::Append(const ReplayBuffer& buf, int64_t first_transition,
 
   // The pools, column by column from each transition's block (ReplayBuffer::View).
   constexpr int kBoxColumns[] = {kBoxX, kBoxY, kBoxZ, kBoxL, kBoxW, kBoxH, kBoxDensity};
-  constexpr int kCandColumns[] = {kCandX, kCandY,           kCandZ,       kCandL,  kCandW,
-                                  kCandH, kCandOrientation, kCandSupport, kCandGap};
+  constexpr int kCandColumns[] = {kCandX, kCandY,           kCandZ,      kCandL,       kCandW,
+                                  kCandH, kCandOrientation, kCandSource, kCandSupport, kCandGap};
   for (int c : kBoxColumns) k.bytes[c].reserve(static_cast<size_t>(nb) * 4);
   for (int c : kCandColumns) k.bytes[c].reserve(static_cast<size_t>(nc) * 4);
   for (int64_t i = 0; i < t; ++i) {
@@ -323,6 +323,7 @@ Status ReplayWriter::Append(const ReplayBuffer& buf, int64_t first_transition,
     AppendBytes(k.bytes[kCandW], v.cand_w, r);
     AppendBytes(k.bytes[kCandH], v.cand_h, r);
     AppendBytes(k.bytes[kCandOrientation], v.cand_orientation, r);
+    AppendBytes(k.bytes[kCandSource], v.cand_source, r);  // StateBlock views always have it
     AppendBytes(k.bytes[kCandSupport], v.cand_support, r);
     AppendBytes(k.bytes[kCandGap], v.cand_gap, r);
   }

@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "core/candidates.h"
+#include "core/workspace.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
 
@@ -32,7 +34,29 @@ StatusOr<RandomRun> FillWithRandomPolicy(
   rollout::RandomBatchPolicy policy(o.seed);
   PACKTREE_RETURN_IF_ERROR(batch.Reset());
   std::vector<int32_t> actions(o.batch);
+  Workspace ws(run.setting);
+  std::vector<Box3> offers;
+  std::vector<int32_t> offsets(o.batch + 1);
   for (int32_t k = 0; k < o.steps; ++k) {
+    if (o.offer_proposals) {
+      offers.clear();
+      for (int32_t b = 0; b < o.batch; ++b) {
+        offsets[b] = static_cast<int32_t>(offers.size());
+        const Environment& env = batch.env(b);
+        const CandidateSet& c = env.candidates();
+        for (const Box3& p : AllFeasiblePlacements(env.state(), env.current_item(), ws)) {
+          bool known = false;
+          for (int32_t i = 0; i < c.n && !known; ++i) known = c.placement(i) == p;
+          if (!known) {
+            offers.push_back(p);
+            break;
+          }
+        }
+      }
+      offsets[o.batch] = static_cast<int32_t>(offers.size());
+      PACKTREE_RETURN_IF_ERROR(batch.AdmitCandidates(offers.data(), offsets.data()));
+      batch.Observe();
+    }
     PACKTREE_RETURN_IF_ERROR(policy.Act(batch, actions.data()));
     PACKTREE_ASSIGN_OR_RETURN(int64_t first, run.buffer->AppendFromBatch(
                                                  batch, actions.data(), nullptr, nullptr, nullptr));

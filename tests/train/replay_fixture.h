@@ -20,6 +20,10 @@ struct RandomRunOptions {
   int32_t steps = 64;  // batch steps (B transitions each)
   uint64_t seed = 7;   // run seed (EnvBatch) and policy seed
   bool parallel = false;
+  // Before every step each slot is offered one feasible placement that is not among its
+  // candidates (the brute-force oracle's first), admitted as a proposer candidate, so that the
+  // run holds rows of both sources and the random policy sometimes picks a proposal.
+  bool offer_proposals = false;
 };
 
 struct RandomRun {

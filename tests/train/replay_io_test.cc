@@ -581,8 +581,10 @@ TEST(ReplayIo, BadFilesGiveOneClearLine) {
   }
   r = ReadReplay(dir + "/good.h5");
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.status().message(),
-            "replay " + dir + "/good.h5: schema version 2, this build reads version 1");
+  EXPECT_EQ(r.status().message(), "replay " + dir + "/good.h5: schema version " +
+                                      std::to_string(kReplaySchemaVersion + 1) +
+                                      ", this build reads versions 1 to " +
+                                      std::to_string(kReplaySchemaVersion));
 
   {  // an HDF5 file that is not a replay
     hid_t f = H5Fcreate((dir + "/other.h5").c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
@@ -645,6 +647,87 @@ TEST(ReplayDemo, WritesAReplayAndACheckpointTheCliReads) {
   ASSERT_TRUE(v.ok() && v->ok);
   EXPECT_TRUE(
       LoadCheckpoint(dir + "/checkpoint.h5", c.param_names, c.param_rows, c.param_cols).ok());
+}
+
+// Proposer candidates (source 1) are stored with their source, read back, and re-admitted by
+// VerifyReplay; a changed source or an inadmissible stored proposal is a mismatch.
+TEST(ReplayIo, ProposerCandidatesRoundTripAndVerify) {
+  RandomRunOptions o;
+  o.setting = "pct-s1";
+  o.batch = 4;
+  o.steps = 40;
+  o.offer_proposals = true;
+  StatusOr<RandomRun> run = FillWithRandomPolicy(o);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  const std::string dir = TempDir("replay_proposals");
+  ASSERT_TRUE(WriteRun(*run, dir + "/replay.h5").ok());
+  StatusOr<ReplayData> d = ReadReplay(dir + "/replay.h5");
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  ASSERT_EQ(d->cand_source.size(), d->cand_x.size());
+  int64_t proposals = 0, chosen = 0;
+  for (int64_t t = 0; t < d->size(); ++t) {
+    const model::StateView v = run->buffer->View(t);
+    for (int32_t i = 0; i < v.num_candidates; ++i) {
+      ASSERT_EQ(d->cand_source[d->cand_begin[t] + i], v.cand_source[i]) << t << " " << i;
+      proposals += v.cand_source[i] == static_cast<uint8_t>(CandidateSource::kProposer);
+    }
+    chosen += v.cand_source[d->action[t]] == static_cast<uint8_t>(CandidateSource::kProposer);
+  }
+  EXPECT_GT(proposals, d->size() / 2);  // most states had a feasible non-candidate to offer
+  EXPECT_GT(chosen, 0);                 // and the random policy took some of them
+  StatusOr<ReplayVerification> v = VerifyReplay(*d);
+  ASSERT_TRUE(v.ok()) << v.status().message();
+  EXPECT_TRUE(v->ok) << v->first_mismatch;
+  EXPECT_EQ(v->transitions_checked, d->size());
+
+  // A proposer row relabelled as a scheme row: the re-simulation has no such scheme candidate.
+  ReplayData relabelled = *d;
+  int64_t row = -1;
+  for (int64_t i = 0; i < static_cast<int64_t>(relabelled.cand_source.size()) && row < 0; ++i)
+    if (relabelled.cand_source[i] == 1) row = i;
+  ASSERT_GE(row, 0);
+  relabelled.cand_source[row] = 0;
+  v = VerifyReplay(relabelled);
+  ASSERT_TRUE(v.ok());
+  EXPECT_FALSE(v->ok);
+  EXPECT_NE(v->first_mismatch.find("candidates, re-simulation has"), std::string::npos)
+      << v->first_mismatch;
+  // A stored proposal that floats: not admitted, named in the mismatch.
+  ReplayData floating = *d;
+  floating.cand_z[row] += 1;
+  v = VerifyReplay(floating);
+  ASSERT_TRUE(v.ok());
+  EXPECT_FALSE(v->ok);
+  EXPECT_NE(v->first_mismatch.find("is not admitted (not at the landing height)"),
+            std::string::npos)
+      << v->first_mismatch;
+}
+
+// A schema version 1 file (no /candidates/source) reads as all-scheme candidates and verifies.
+TEST(ReplayIo, VersionOneFilesReadAsSchemeCandidates) {
+  StatusOr<RandomRun> run = SmallRun();
+  ASSERT_TRUE(run.ok());
+  const std::string path = TempDir("replay_v1") + "/replay.h5";
+  ASSERT_TRUE(WriteRun(*run, path).ok());
+  {  // make it a version 1 file: the version attribute, and no source dataset
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    hid_t a = H5Aopen(f, "schema_version", H5P_DEFAULT);
+    const int32_t one = 1;
+    ASSERT_GE(H5Awrite(a, H5T_NATIVE_INT32, &one), 0);
+    H5Aclose(a);
+    ASSERT_GE(H5Ldelete(f, "/candidates/source", H5P_DEFAULT), 0);
+    H5Fclose(f);
+  }
+  StatusOr<ReplayData> d = ReadReplay(path);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  EXPECT_EQ(d->schema_version, 1);
+  ASSERT_EQ(d->cand_source.size(), d->cand_x.size());
+  EXPECT_TRUE(
+      std::all_of(d->cand_source.begin(), d->cand_source.end(), [](uint8_t s) { return s == 0; }));
+  StatusOr<ReplayVerification> v = VerifyReplay(*d);
+  ASSERT_TRUE(v.ok()) << v.status().message();
+  EXPECT_TRUE(v->ok) << v->first_mismatch;
 }
 
 }  // namespace
