@@ -1,7 +1,8 @@
 // Writes the HDF5 seed inputs of the checkpoint and replay_io fuzz targets:
 //   cmake --build build --target fuzz_make_hdf5_seeds && build/tests/fuzz/fuzz_make_hdf5_seeds
 //   tests/fuzz/corpus
-// (two small checkpoints, and replay files of 2 x 6 random steps on pct-s1 and zhao-cut2).
+// (two small checkpoints, and replay files of 2 x 6 random steps on pct-s1 and zhao-cut2, the
+// pct-s1 one with proposer candidates as well).
 #include <cstdio>
 
 #include "model/checkpoint.h"
@@ -40,11 +41,12 @@ int main(int argc, char** argv) {
   printf("ckpt2 %s\n", s.ToString().c_str());
   for (auto [name, setting] :
        {std::pair{"pct_s1", "pct-s1"}, std::pair{"zhao_cut2", "zhao-cut2"}}) {
-    testing::RandomRunOptions o;
+    train::testing::RandomRunOptions o;
     o.setting = setting;
+    o.offer_proposals = o.setting == "pct-s1";
     o.batch = 2;
     o.steps = 6;
-    auto run = testing::FillWithRandomPolicy(o);
+    auto run = train::testing::FillWithRandomPolicy(o);
     if (!run.ok()) {
       printf("run %s\n", run.status().message().c_str());
       return 1;
