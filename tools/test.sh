@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Set up, build and run every test (docs/reliability.md):
-#   1. Release build with -Werror (PACKTREE_WERROR), the whole suite (labels core, kernels,
+# Set up, build and run every test (docs/reliability.md). Every build uses -Werror
+# (PACKTREE_WERROR: no compiler warning, GCC or clang):
+#   1. Release build, the whole suite (labels core, kernels,
 #      rollout, train, tools, cli, fuzz, stress; the stress run is bounded by
 #      PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
 #   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress`;
@@ -44,7 +45,7 @@ release() {
 
 asan() {
   cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPACKTREE_SANITIZE=address \
-        -DPACKTREE_BUILD_BENCHMARKS=OFF >/dev/null
+        -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-asan -j"$jobs"
   # tests/lsan.supp: HDF5's own strdup'd strings (H5MM_xstrdup), kept past exit by the library.
   cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
@@ -54,7 +55,7 @@ asan() {
 
 tsan() {
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPACKTREE_SANITIZE=thread \
-        -DPACKTREE_BUILD_BENCHMARKS=OFF >/dev/null
+        -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   # Only the test programs labelled rollout or train (test name = target name) and their deps.
   local targets
   targets=$(cd build-tsan && ctest -N -L '^(rollout|train)$' 2>/dev/null | awk '/Test +#[0-9]+:/ {print $3}')
@@ -74,7 +75,7 @@ tsan() {
 fuzz() {
   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
         -DPACKTREE_BUILD_FUZZERS=ON -DPACKTREE_BUILD_TESTS=OFF -DPACKTREE_BUILD_BENCHMARKS=OFF \
-        >/dev/null
+        -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-fuzz -j"$jobs" --target packtree_fuzzers
   bash tests/fuzz/run_fuzzers.sh build-fuzz "$fuzz_seconds" "$jobs"
 }

@@ -2,10 +2,15 @@
 // simple: box scans, voxels, integer hulls, a dense SVD for the least-squares load split.
 #include "tests/core/checker.h"
 
+// GCC's false -Wmaybe-uninitialized inside Eigen's dense solvers (clang has no such warning).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <Eigen/Dense>
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
