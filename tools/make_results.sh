@@ -294,7 +294,10 @@ L.append("The committed checkpoints `models/<setting>.h5`, evaluated like the he
          f"{count} sequences, `--seed 1`, the setting's default cap of 100 candidates); `published` is the "
          "best published figure (PCT on pct-s*, the seed paper on seed-e*, Zhao et al. 2021 under its own "
          "zhao-area rule on zhao-*; zhao-* policies run on the public test files). The training commands "
-         "and wall times are in [learned_results.md](learned_results.md).\n")
+         "and wall times are in [learned_results.md](learned_results.md). Each row is one training run; "
+         "the spread over training seeds was measured for the 10-minute pct-s1 main job only (three "
+         "seeds: 72.09% +- 0.18 sd on this test set), so gaps to `published` under about 0.8 points "
+         "(2 sd of a single-run difference) are ties.\n")
 L.append("| setting | policy | Uti | Var | Num | ms | published | gap |")
 L.append("|---|---|---|---|---|---|---|---|")
 for r in sorted(learned, key=lambda r: settings.index(r["setting"])):
