@@ -1,4 +1,4 @@
-// Fuzz target: the checkpoint loader (train/checkpoint.h LoadCheckpoint) on arbitrary bytes,
+// Fuzz target: the checkpoint loader (model/checkpoint.h LoadCheckpoint) on arbitrary bytes,
 // seeded with small valid checkpoints. Properties: no crash, no sanitizer report in our code; an
 // error names the file; a checkpoint that loads has one shape per parameter name, a parameter
 // buffer of exactly sum(rows x cols) floats and optimizer moments of the same size (or empty).
