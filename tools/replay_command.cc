@@ -167,9 +167,8 @@ int Inspect(const ReplayOptions& o) {
   const Distribution du = Describe(util), dp = Describe(packed), dr = Describe(ret);
 
   nlohmann::json config = nlohmann::json::parse(d.config_json, nullptr, false);
-  const int64_t proposer_rows =
-      std::count(d.cand_source.begin(), d.cand_source.end(),
-                 static_cast<uint8_t>(CandidateSource::kProposer));
+  const int64_t proposer_rows = std::count(d.cand_source.begin(), d.cand_source.end(),
+                                           static_cast<uint8_t>(CandidateSource::kProposer));
   if (o.json) {
     nlohmann::json j;
     j["file"] = o.file;

@@ -1,6 +1,6 @@
 // HDF5 plumbing shared by the checkpoint file (model/checkpoint.cc) and the replay file
-// (train/internal/replay_schema.h): error-stack silencing, an owning identifier, fixed-length UTF-8 string
-// attributes. Internal: not part of the model layer's interface (only .cc files include it).
+// (train/internal/replay_schema.h): error-stack silencing, an owning identifier, fixed-length UTF-8
+// string attributes. Internal: not part of the model layer's interface (only .cc files include it).
 #pragma once
 
 #include <hdf5.h>
