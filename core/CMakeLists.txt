@@ -10,6 +10,7 @@ packtree_add_library(core
     item_source.cc
     packing_state.cc
     policy.cc
+    proposal.cc
     random.cc
     setting.cc
     stability.cc

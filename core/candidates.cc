@@ -16,13 +16,37 @@ CandidateSet::CandidateSet(int32_t cap) : capacity(cap) {
   gap.resize(cap);
 }
 
+void CandidateSet::CopyFrom(const CandidateSet& o) {
+  PACKTREE_CHECK(capacity >= o.n);
+  auto copy = [&](const auto& src, auto& dst) { std::copy_n(src.begin(), o.n, dst.begin()); };
+  copy(o.x, x);
+  copy(o.y, y);
+  copy(o.z, z);
+  copy(o.l, l);
+  copy(o.w, w);
+  copy(o.h, h);
+  copy(o.orientation, orientation);
+  copy(o.source, source);
+  copy(o.support, support);
+  copy(o.gap, gap);
+  copy(o.order, order);
+  n = o.n;
+  feasible_total = o.feasible_total;
+}
+
 namespace {
 
 // Streams anchors through dedup, drop, containment, stability and the reservoir.
 class CandidateSink {
  public:
   CandidateSink(const PackingState& s, const Item& item, Workspace& ws, Rng& rng, CandidateSet* out)
-      : s_(s), bin_(s.setting().bin), item_(item), ws_(ws), rng_(rng), out_(out) {}
+      : s_(s),
+        bin_(s.setting().bin),
+        item_(item),
+        ws_(ws),
+        rng_(rng),
+        out_(out),
+        cap_(std::min(out->capacity, s.setting().capacity.max_candidates)) {}
 
   // Offers the anchor (x, y) for distinct orientation u. Returns false when the anchor budget is
   // exhausted.
@@ -60,11 +84,11 @@ class CandidateSink {
   void Keep(const Box3& b, int8_t orientation) {
     const int32_t t = out_->feasible_total++;
     int32_t slot;
-    if (out_->n < out_->capacity) {
+    if (out_->n < cap_) {
       slot = out_->n++;
     } else {
       const uint64_t j = rng_.Below(static_cast<uint64_t>(t) + 1);
-      if (j >= static_cast<uint64_t>(out_->capacity)) return;
+      if (j >= static_cast<uint64_t>(cap_)) return;
       slot = static_cast<int32_t>(j);
     }
     out_->Set(slot, b, orientation, t);
@@ -81,6 +105,9 @@ class CandidateSink {
   Workspace& ws_;
   Rng& rng_;
   CandidateSet* out_;
+  // The scheme's interception cap: capacity.max_candidates (a set sized for proposals too holds
+  // more, and those slots stay free for AdmitPlacement).
+  const int32_t cap_;
 };
 
 // The fit descriptors (support fraction, gap under the footprint) of candidate i of `out`.

@@ -34,6 +34,9 @@ struct CandidateSet {
     feasible_total = 0;
   }
   Box3 placement(int32_t i) const { return {x[i], y[i], z[i], l[i], w[i], h[i]}; }
+  // Copies the n candidates of `other` (every column, n and feasible_total); no allocation.
+  // Precondition: capacity >= other.n.
+  void CopyFrom(const CandidateSet& other);
   // Writes candidate i's placement, orientation and stream position (not its source).
   void Set(int32_t i, const Box3& b, int8_t orientation_id, int32_t stream_position) {
     x[i] = b.x;

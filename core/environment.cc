@@ -10,7 +10,7 @@ Environment::Environment(const Setting& setting, Workspace* workspace)
     : state_(setting),
       owned_workspace_(workspace ? nullptr : std::make_unique<Workspace>(setting)),
       workspace_(workspace ? workspace : owned_workspace_.get()),
-      candidates_(setting.capacity.max_candidates) {
+      candidates_(setting.capacity.max_leaves()) {
   items_.reserve(setting.items.sequence_length);
 }
 
@@ -128,17 +128,23 @@ Status Environment::Arrive(const Item& item) {
 }
 
 StatusOr<int32_t> Environment::AdmitCandidates(const Box3* placements, int32_t count,
-                                               CandidateSource source, AdmitResult* results) {
+                                               CandidateSource source, AdmitResult* results,
+                                               bool dry_run) {
   if (phase_ != EnvPhase::kShowing)
     return FailedPrecondition(
         "AdmitCandidates: no item is shown with its scheme candidates (admit after "
         "GenerateSchemeCandidates / Arrive and before the decision)");
   int32_t admitted = 0;
+  const int32_t n0 = candidates_.n, total0 = candidates_.feasible_total;
   for (int32_t k = 0; k < count; ++k) {
     const AdmitResult r =
         AdmitPlacement(state_, current_, placements[k], *workspace_, source, &candidates_);
     admitted += r == AdmitResult::kAdmitted;
     if (results) results[k] = r;
+    if (dry_run) {  // the test only: the set stays as generated
+      candidates_.n = n0;
+      candidates_.feasible_total = total0;
+    }
   }
   return admitted;
 }

@@ -86,9 +86,12 @@ class Environment {
   // candidates are generated: each is admitted as a candidate with `source` when AdmitPlacement
   // accepts it (feasible, stable, new, below the cap). results (optional, (count)) receives each
   // outcome. Returns the number admitted; FailedPrecondition unless phase() == kShowing.
+  // dry_run: every placement is tested alone against the scheme's candidates and none is kept
+  // (the outcomes and the count say what would have been admitted; duplicates among the offered
+  // placements themselves are not detected).
   StatusOr<int32_t> AdmitCandidates(const Box3* placements, int32_t count,
                                     CandidateSource source = CandidateSource::kProposer,
-                                    AdmitResult* results = nullptr);
+                                    AdmitResult* results = nullptr, bool dry_run = false);
   // Places candidate `i` / an explicit placement of the current item without feeding the next item
   // (phase kShowing -> kAwaitingItem; a sequence episode whose sequence is exhausted is done).
   StatusOr<StepResult> ApplyDecision(int32_t candidate);

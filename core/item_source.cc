@@ -64,10 +64,13 @@ CutSequence GenerateCut(const Size3& bin, int32_t side_min, int32_t side_max,
   }
   CutSequence out;
   if (!order_by_dependency) {
-    // CUT-1: by bottom z, then y, then x (the pieces do not overlap, so this is a total order).
-    std::sort(done.begin(), done.end(), [](const Box3& a, const Box3& b) {
-      return std::tie(a.z, a.y, a.x) < std::tie(b.z, b.y, b.x);
-    });
+    // CUT-1: by bottom z, pieces with the same bottom z in random order (a shuffle, then a
+    // stable sort by z). Not by (z, y, x): that order lets a policy rebuild the cut row by row
+    // (a policy trained on it packed 99.5% of such sequences and 59% of the public CUT-1 file,
+    // whose ties are not in raster order; docs/settings.md).
+    for (size_t i = done.size(); i > 1; --i) std::swap(done[i - 1], done[rng.Below(i)]);
+    std::stable_sort(done.begin(), done.end(),
+                     [](const Box3& a, const Box3& b) { return a.z < b.z; });
     out.positions = done;
   } else {
     // CUT-2: a random topological order of "rests on" (b rests on a when a's top is b's bottom

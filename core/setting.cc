@@ -105,6 +105,7 @@ Status Setting::Validate() const {
   if (capacity.max_items <= 0) return bad("capacity.max_items", "must be positive");
   if (capacity.max_ems <= 0) return bad("capacity.max_ems", "must be positive");
   if (capacity.max_candidates <= 0) return bad("capacity.max_candidates", "must be positive");
+  if (capacity.max_proposals < 0) return bad("capacity.max_proposals", "must be >= 0");
   if (capacity.max_anchors <= 0) return bad("capacity.max_anchors", "must be positive");
   if (capacity.max_supporters <= 0) return bad("capacity.max_supporters", "must be positive");
   {
@@ -127,6 +128,9 @@ std::string Setting::Definition() const {
      << " orientations, stability " << ToString(stability) << ", scheme " << ToString(scheme)
      << ", items " << ToString(items.kind) << " sides " << items.side_min << ".." << items.side_max;
   if (items.side_step > 1) os << " step " << items.side_step;
+  // CUT-1's tie order changed on 2026-12-18 (from (z, y, x) to random); the definition says so,
+  // so a checkpoint trained on the old order reports it (docs/settings.md).
+  if (items.kind == ItemSourceKind::kCut1) os << " (z ties random)";
   if (items.height_step > 0) os << " (heights step " << items.height_step << ")";
   if (items.density_kind == DensityKind::kUniform01) os << ", density U(0,1]";
   if (scheme == CandidateScheme::kFc && fc_range == FcRange::kReference)
@@ -304,6 +308,8 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
     PACKTREE_RETURN_IF_ERROR(set_int(s.capacity.max_ems, 1));
   } else if (key == "capacity.max_candidates") {
     PACKTREE_RETURN_IF_ERROR(set_int(s.capacity.max_candidates, 1));
+  } else if (key == "capacity.max_proposals") {
+    PACKTREE_RETURN_IF_ERROR(set_int(s.capacity.max_proposals, 0));
   } else if (key == "capacity.max_anchors") {
     PACKTREE_RETURN_IF_ERROR(set_int(s.capacity.max_anchors, 1));
   } else if (key == "capacity.max_supporters") {
@@ -324,15 +330,15 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
     else
       return InvalidArgument("override 'fc_range': expected full or reference, found '" + v + "'");
   } else {
-    return InvalidArgument(
-        "override: unknown key '" + key +
-        "' (known: scheme, stability, orientations, bin, items.kind, "
-        "items.side_min, items.side_max, items.side_step, items.height_step, "
-        "items.sequence_length, items.density, items.density_kind, "
-        "capacity.max_items, capacity.max_ems, capacity.max_candidates, "
-        "capacity.max_anchors, capacity.max_supporters, capacity.max_support_edges, "
-        "reward.alpha, "
-        "reward.beta, fc_stride, fc_range)");
+    return InvalidArgument("override: unknown key '" + key +
+                           "' (known: scheme, stability, orientations, bin, items.kind, "
+                           "items.side_min, items.side_max, items.side_step, items.height_step, "
+                           "items.sequence_length, items.density, items.density_kind, "
+                           "capacity.max_items, capacity.max_ems, capacity.max_candidates, "
+                           "capacity.max_proposals, capacity.max_anchors, capacity.max_supporters, "
+                           "capacity.max_support_edges, "
+                           "reward.alpha, "
+                           "reward.beta, fc_stride, fc_range)");
   }
   return Status::Ok();  // cross-field checks: Setting::Validate once all overrides are applied
 }

@@ -55,12 +55,18 @@ struct ItemSourceSpec {
 };
 
 struct Capacities {
-  int32_t max_items = 128;          // placed boxes per episode
-  int32_t max_ems = 256;            // empty maximal spaces kept per episode
-  int32_t max_candidates = 100;     // leaf nodes kept per state (the paper's interception cap)
+  int32_t max_items = 128;       // placed boxes per episode
+  int32_t max_ems = 256;         // empty maximal spaces kept per episode
+  int32_t max_candidates = 100;  // leaf nodes kept per state (the paper's interception cap)
+  // Extra leaves per state for explicit placements admitted after the scheme's (the diffusion
+  // proposer's); the scheme never uses them, so proposals never push scheme leaves out.
+  int32_t max_proposals = 0;
   int32_t max_anchors = 65536;      // raw candidate anchors examined per step (workspace)
   int32_t max_supporters = 64;      // boxes one box may rest on (pct-massflow, com-hull)
   int32_t max_support_edges = 512;  // support-graph edges per episode (pct-massflow only)
+
+  // Leaves of one state: the scheme's and the proposals' (every candidate array is sized so).
+  int32_t max_leaves() const { return max_candidates + max_proposals; }
 };
 
 struct RewardWeights {

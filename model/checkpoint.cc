@@ -373,6 +373,7 @@ Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
     w.Attribute("update_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.update_ms);
     w.Attribute("validation_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.validation_ms);
     w.Attribute("split_since_ms", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.split_since_ms);
+    w.Attribute("proposals_from_update", H5T_STD_I64LE, H5T_NATIVE_INT64, &c.proposals_from_update);
     w.Dataset("slot_episodes", H5T_STD_I64LE, H5T_NATIVE_INT64, c.slot_episodes.data(),
               c.slot_episodes.size());
     w.Dataset("slot_action_counts", H5T_STD_I64LE, H5T_NATIVE_INT64, action_counts.data(),
@@ -485,6 +486,9 @@ StatusOr<Checkpoint> LoadCheckpoint(const std::string& path,
     r.Attribute("update_ms", H5T_NATIVE_INT64, &c.update_ms);
     r.Attribute("validation_ms", H5T_NATIVE_INT64, &c.validation_ms);
     r.Attribute("split_since_ms", H5T_NATIVE_INT64, &c.split_since_ms);
+    // Written since the diffusion proposer (2026-12-18); absent: no proposals ever joined.
+    if (H5Aexists(r.file, "proposals_from_update") > 0)
+      r.Attribute("proposals_from_update", H5T_NATIVE_INT64, &c.proposals_from_update);
     r.Dataset("slot_episodes", H5T_NATIVE_INT64, &c.slot_episodes);
     r.Dataset("slot_action_counts", H5T_NATIVE_INT64, &action_counts);
     r.Dataset("slot_actions", H5T_NATIVE_INT32, &actions);

@@ -40,6 +40,11 @@ struct Checkpoint {
   // counters layout records only the wall time: it loads with split_since_ms = wall_ms and the
   // parts 0 (the split counts from the resume).
   int64_t wall_ms = 0, rollout_ms = 0, update_ms = 0, validation_ms = 0, split_since_ms = 0;
+  // The update after which the diffusion proposer's placements joined the candidates (the
+  // feasibility gate of docs/diffusion.md opened); -1 while they have not (and in every file
+  // written before the proposer existed). A policy evaluated from the file admits proposals only
+  // when it is >= 0.
+  int64_t proposals_from_update = -1;
 };
 
 // The file trailer (docs/checkpoint_format.md): the last kCheckpointTrailerBytes of every

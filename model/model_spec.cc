@@ -3,13 +3,18 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/proposal.h"
 #include "model/internal/config_json.h"
 #include "model/observation.h"
 
 namespace packtree::model {
 
 StatusOr<Setting> ModelConfig::ResolveSetting() const {
-  return packtree::ResolveSetting(setting, setting_overrides);
+  PACKTREE_ASSIGN_OR_RETURN(Setting s, packtree::ResolveSetting(setting, setting_overrides));
+  // A proposer needs room for its placements beside the scheme's leaves: unless an override set
+  // capacity.max_proposals, it is the number of samples per state.
+  ReserveProposalRoom(diffusion_samples, &s);
+  return s;
 }
 
 StatusOr<ModelConfig> ModelConfig::FromJson(const std::string& text, const std::string& origin) {
@@ -48,7 +53,7 @@ Status ModelSpec::Validate() const {
       return bad(name, "must be positive (a network size), not " + std::to_string(value));
   const std::pair<const char*, std::pair<int32_t, int32_t>> features[] = {
       {"box_features", {box_features, kBoxFeatures}},
-      {"cand_features", {cand_features, kCandFeatures}},
+      {"cand_features", {cand_features, denoiser ? kCandFeaturesWithOrigin : kCandFeatures}},
       {"item_features", {item_features, kItemFeatures}}};
   for (const auto& [name, value] : features)
     if (value.first != value.second)
@@ -56,13 +61,16 @@ Status ModelSpec::Validate() const {
                            std::to_string(value.second) + " (model/observation.h)");
   if (denoiser) {
     const DenoiserSpec& d = *denoiser;
-    if (d.samples <= 0) return bad("denoiser.samples", "must be positive");
-    if (d.time_dim <= 0) return bad("denoiser.time_dim", "must be positive");
-    if (d.steps <= 0) return bad("denoiser.steps", "must be positive");
+    if (d.samples <= 0) return bad("diffusion_samples", "must be positive");
+    if (d.time_dim <= 0) return bad("diffusion_time_dim", "must be positive");
+    if (d.steps <= 0) return bad("diffusion_steps", "must be positive");
+    if (d.sample_steps < 0 || d.sample_steps > d.steps)
+      return bad("diffusion_sample_steps", "must lie in 0..diffusion_steps (0: ancestral)");
     if (d.hidden.empty() || *std::min_element(d.hidden.begin(), d.hidden.end()) <= 0)
-      return bad("denoiser.hidden", "must list at least one positive layer width");
+      return bad("diffusion_width", "and diffusion_layers must be positive");
     if (!(d.beta_start > 0 && d.beta_start <= d.beta_end && d.beta_end < 1))
-      return bad("denoiser.beta_start", "and beta_end must satisfy 0 < beta_start <= beta_end < 1");
+      return bad("diffusion beta_start",
+                 "and beta_end must satisfy 0 < beta_start <= beta_end < 1");
   }
   return Status::Ok();
 }
@@ -84,6 +92,21 @@ StatusOr<ModelSpec> ModelSpec::FromConfig(const ModelConfig& c) {
   s.embed_hidden = c.embed_hidden;
   s.ff_hidden = c.ff_hidden;
   s.value_hidden = c.value_hidden;
+  if (c.diffusion_samples < 0)
+    return InvalidArgument("config field 'diffusion_samples' must be >= 0 (0: no proposer)");
+  if (c.diffusion_samples > 0) {
+    if (c.diffusion_layers <= 0 || c.diffusion_width <= 0)
+      return InvalidArgument(
+          "config field 'diffusion_layers' and 'diffusion_width' must be positive");
+    DenoiserSpec d;
+    d.samples = c.diffusion_samples;
+    d.time_dim = c.diffusion_time_dim;
+    d.steps = c.diffusion_steps;
+    d.sample_steps = c.diffusion_sample_steps;
+    d.hidden.assign(c.diffusion_layers, c.diffusion_width);
+    s.denoiser = d;
+    s.cand_features = kCandFeaturesWithOrigin;
+  }
   PACKTREE_RETURN_IF_ERROR(s.Validate());
   return s;
 }
@@ -101,9 +124,9 @@ kernels::PolicyConfig ModelSpec::PolicyConfig(const Setting& s, int32_t max_stat
   p.lambda = encoder == Encoder::kGat ? 0.0 : lambda;
   p.max_dimension = std::max({s.bin.l, s.bin.w, s.bin.h});
   p.max_states = max_states;
-  p.max_nodes_per_state = s.capacity.max_items + s.capacity.max_candidates + 1;
+  p.max_nodes_per_state = s.capacity.max_items + s.capacity.max_leaves() + 1;
   p.max_rows = max_states * p.max_nodes_per_state;
-  p.max_candidates = max_states * s.capacity.max_candidates;
+  p.max_candidates = max_states * s.capacity.max_leaves();
   p.max_pairs =
       with_backward ? int64_t{max_states} * p.max_nodes_per_state * p.max_nodes_per_state : 0;
   return p;

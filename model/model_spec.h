@@ -38,8 +38,19 @@ struct ModelConfig {
   int32_t embed_hidden = 64;
   int32_t ff_hidden = 128;
   int32_t value_hidden = 128;
+  // The diffusion proposer (docs/diffusion.md): diffusion_samples placements sampled per state
+  // (0: no proposer, the network of every earlier checkpoint), by a DDPM of diffusion_steps steps
+  // (linear beta 1e-4 .. 0.02) sampled with diffusion_sample_steps DDIM steps (0: ancestral, all
+  // diffusion_steps), an MLP of diffusion_layers x diffusion_width on [x_t, E[t], hbar].
+  int32_t diffusion_samples = 0;
+  int32_t diffusion_steps = 1000;
+  int32_t diffusion_sample_steps = 10;
+  int32_t diffusion_layers = 2;
+  int32_t diffusion_width = 128;
+  int32_t diffusion_time_dim = 32;
 
-  // The Setting named by `setting` with setting_overrides applied.
+  // The Setting named by `setting` with setting_overrides applied (with a proposer and no
+  // capacity.max_proposals override, max_proposals = diffusion_samples).
   StatusOr<Setting> ResolveSetting() const;
   // Reads this struct's keys from a config JSON object (e.g. a checkpoint's config_json); the
   // trainer's other keys are skipped. Errors name `origin` and the field.
@@ -59,18 +70,25 @@ void ForEachModelConfigField(ModelConfig& c, F&& f) {
   f("embed_hidden", c.embed_hidden);
   f("ff_hidden", c.ff_hidden);
   f("value_hidden", c.value_hidden);
+  f("diffusion_samples", c.diffusion_samples);
+  f("diffusion_steps", c.diffusion_steps);
+  f("diffusion_sample_steps", c.diffusion_sample_steps);
+  f("diffusion_layers", c.diffusion_layers);
+  f("diffusion_width", c.diffusion_width);
+  f("diffusion_time_dim", c.diffusion_time_dim);
 }
 
 enum class Encoder { kSwGan, kGat, kReference };
 const char* EncoderName(Encoder encoder);  // "sw-gan", "gat", "reference"
 
-// The diffusion proposer's denoiser (kernels/diffusion.h), conditioned on the policy's hbar.
-// Off by default (ModelSpec::denoiser empty); no config key enables it yet (its training is a
-// later issue), so no checkpoint carries it.
+// The diffusion proposer's denoiser (kernels/diffusion.h), conditioned on the policy's hbar of
+// the first pass (docs/diffusion.md). Off by default (ModelSpec::denoiser empty); the config key
+// diffusion_samples > 0 enables it.
 struct DenoiserSpec {
-  int32_t samples = 16;   // N_a placements sampled per state
-  int32_t time_dim = 32;  // D_t
-  int32_t steps = 100;    // T
+  int32_t samples = 16;       // N_a placements sampled per state
+  int32_t time_dim = 32;      // D_t
+  int32_t steps = 1000;       // T
+  int32_t sample_steps = 10;  // DDIM steps when sampling (0: ancestral, T steps)
   std::vector<int32_t> hidden = {128, 128};
   double beta_start = 1e-4;
   double beta_end = 0.02;

@@ -6,7 +6,6 @@ namespace packtree::model {
 
 StateView View(const Environment& env) {
   const PackingState& st = env.state();
-  const CandidateSet& c = env.candidates();
   StateView v;
   v.num_boxes = st.num_boxes();
   v.box_x = st.box_x();
@@ -16,23 +15,29 @@ StateView View(const Environment& env) {
   v.box_w = st.box_w();
   v.box_h = st.box_h();
   v.box_density = st.box_density();
-  v.num_candidates = c.n;
-  v.cand_x = c.x.data();
-  v.cand_y = c.y.data();
-  v.cand_z = c.z.data();
-  v.cand_l = c.l.data();
-  v.cand_w = c.w.data();
-  v.cand_h = c.h.data();
-  v.cand_orientation = c.orientation.data();
-  v.cand_source = c.source.data();
-  v.cand_support = c.support.data();
-  v.cand_gap = c.gap.data();
+  SetLeaves(env.candidates(), &v);
   v.item = env.current_item();
   return v;
 }
 
+void SetLeaves(const CandidateSet& c, StateView* v) {
+  v->num_candidates = c.n;
+  v->cand_x = c.x.data();
+  v->cand_y = c.y.data();
+  v->cand_z = c.z.data();
+  v->cand_l = c.l.data();
+  v->cand_w = c.w.data();
+  v->cand_h = c.h.data();
+  v->cand_orientation = c.orientation.data();
+  v->cand_source = c.source.data();
+  v->cand_support = c.support.data();
+  v->cand_gap = c.gap.data();
+}
+
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
-                         BatchObservation* obs) {
+                         BatchObservation* obs, int32_t cand_dim) {
+  PACKTREE_CHECK(cand_dim == kCandFeatures || cand_dim == kCandFeaturesWithOrigin);
+  obs->cand_dim = cand_dim;
   const int64_t boxes = int64_t{n} * max_boxes;
   const int64_t cands = int64_t{n} * max_candidates;
   obs->num_states = n;
@@ -41,7 +46,7 @@ void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
   obs->cand_offsets.assign(n + 1, 0);
   obs->box_features.resize(boxes * kBoxFeatures);
   obs->box_node.resize(boxes);
-  obs->cand_features.resize(cands * kCandFeatures);
+  obs->cand_features.resize(cands * cand_dim);
   obs->cand_node.resize(cands);
   obs->cand_source.resize(cands);
   obs->item_features.resize(int64_t{n} * kItemFeatures);
@@ -92,7 +97,8 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& v, BatchObserv
     pos[2] = z + 0.5f * h;
     bn[i] = node++;
   }
-  float* cf = obs->cand_features.data() + int64_t{obs->cand_offsets[b]} * kCandFeatures;
+  const int32_t cd = obs->cand_dim;
+  float* cf = obs->cand_features.data() + int64_t{obs->cand_offsets[b]} * cd;
   int32_t* cn = obs->cand_node.data() + obs->cand_offsets[b];
   if (!obs->cand_source.empty()) {  // an observation sized by AllocateObservation
     uint8_t* cs = obs->cand_source.data() + obs->cand_offsets[b];
@@ -101,7 +107,7 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& v, BatchObserv
     else
       std::memset(cs, 0, static_cast<size_t>(v.num_candidates));
   }
-  for (int32_t i = 0; i < v.num_candidates; ++i, cf += kCandFeatures, pos += 3) {
+  for (int32_t i = 0; i < v.num_candidates; ++i, cf += cd, pos += 3) {
     const int32_t x = v.cand_x[i], y = v.cand_y[i], z = v.cand_z[i];
     const int32_t l = v.cand_l[i], w = v.cand_w[i], h = v.cand_h[i];
     cf[0] = x * sx;
@@ -114,6 +120,11 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& v, BatchObserv
     cf[7] = static_cast<float>(int64_t{l} * w * h) * inv_volume;
     cf[8] = v.cand_support[i];
     cf[9] = v.cand_gap[i];
+    if (cd > kCandFeatures)
+      cf[kCandFeatures] =
+          v.cand_source && v.cand_source[i] == static_cast<uint8_t>(CandidateSource::kProposer)
+              ? 1.0f
+              : 0.0f;
     pos[0] = x + 0.5f * l;
     pos[1] = y + 0.5f * w;
     pos[2] = z + 0.5f * h;

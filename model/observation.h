@@ -18,6 +18,10 @@ inline constexpr int kBoxFeatures = 8;    // x1 y1 z1 x2 y2 z2 (/ bin sides), de
 inline constexpr int kCandFeatures = 10;  // x1 y1 z1 x2 y2 z2 (/ sides), rotated, volume / V,
                                           // support fraction, gap under the footprint
 inline constexpr int kItemFeatures = 4;   // l w h (/ bin sides), density
+// A network with the diffusion proposer reads one more candidate feature, the origin: 1 for a
+// proposal (CandidateSource::kProposer), 0 for a scheme leaf. Networks without it read the first
+// kCandFeatures columns, so every earlier checkpoint sees the rows it was trained on.
+inline constexpr int kCandFeaturesWithOrigin = kCandFeatures + 1;
 
 struct BatchObservation {
   int32_t num_states = 0;
@@ -27,7 +31,8 @@ struct BatchObservation {
   std::vector<int32_t> cand_offsets;  // (B + 1) rows of cand_features per state
   std::vector<float> box_features;    // (max_boxes_total x kBoxFeatures)
   std::vector<int32_t> box_node;      // (max_boxes_total) node row of each box row
-  std::vector<float> cand_features;   // (max_candidates_total x kCandFeatures)
+  int32_t cand_dim = kCandFeatures;   // columns per candidate row (kCandFeatures[WithOrigin])
+  std::vector<float> cand_features;   // (max_candidates_total x cand_dim)
   std::vector<int32_t> cand_node;     // (max_candidates_total) node row of each candidate
   std::vector<uint8_t> cand_source;   // (max_candidates_total) CandidateSource of each candidate
                                       // (core/candidates.h; not a network input feature)
@@ -53,6 +58,8 @@ struct StateView {
 
 // The view of an environment's current state (its packed boxes, candidates and current item).
 StateView View(const Environment& env);
+// Points view's candidate columns at `leaves` (e.g. a policy's own copy with proposals).
+void SetLeaves(const CandidateSet& leaves, StateView* view);
 
 // Sets obs->*_offsets for states with the given counts (a serial prefix sum) and the totals.
 // counts: (n) boxes and candidates per state. Precondition: the arrays are large enough.
@@ -60,8 +67,9 @@ void LayoutObservation(int32_t n, const int32_t* num_boxes, const int32_t* num_c
                        BatchObservation* obs);
 // Writes state `b`'s rows at the offsets LayoutObservation set.
 void WriteStateRows(const Size3& bin, int32_t b, const StateView& state, BatchObservation* obs);
-// Sizes the arrays for n states of at most max_boxes boxes and max_candidates candidates each.
+// Sizes the arrays for n states of at most max_boxes boxes and max_candidates candidates each
+// (a Setting's capacity.max_leaves()), with cand_dim columns per candidate row.
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
-                         BatchObservation* obs);
+                         BatchObservation* obs, int32_t cand_dim = kCandFeatures);
 
 }  // namespace packtree::model

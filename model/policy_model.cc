@@ -28,6 +28,8 @@ void PolicyModel::Init(Rng& rng, float* params) const {
 void PolicyModel::Forward(const float* params, const BatchObservation& obs, float* log_probs,
                           float* values, bool keep) {
   PACKTREE_CHECK(obs.num_states <= max_states_);
+  PACKTREE_CHECK_MSG(obs.cand_dim == spec_.cand_features,
+                     "PolicyModel: the observation's candidate rows are not the network's width");
   batch_.num_states = obs.num_states;
   batch_.node_offsets = obs.node_offsets.data();
   batch_.type_rows = {obs.num_boxes, obs.num_candidates, obs.num_states};
@@ -42,15 +44,15 @@ void PolicyModel::Forward(const float* params, const BatchObservation& obs, floa
 }
 
 void PolicyModel::Backward(const float* params, float* grads, const float* dlog_probs,
-                           const float* dvalues) {
-  net_->Backward(params, grads, dlog_probs, dvalues);
+                           const float* dvalues, const float* dhbar_extra) {
+  net_->Backward(params, grads, dlog_probs, dvalues, dhbar_extra);
 }
 
 void PolicyModel::SampleDenoiser(const float* params, Rng* rngs, float* out, int ddim_steps,
                                  double eta) {
   PACKTREE_CHECK_MSG(denoiser_ != nullptr, "PolicyModel: the spec has no denoiser");
   denoiser_->Sample(params, batch_.num_states, spec_.denoiser->samples, net_->hbar(), rngs, out,
-                    ddim_steps, eta);
+                    ddim_steps < 0 ? spec_.denoiser->sample_steps : ddim_steps, eta);
 }
 
 std::vector<std::string> PolicyModel::ParamNames() const {

@@ -39,13 +39,18 @@ class PolicyModel {
   // log_probs (obs.num_candidates), values (obs.num_states).
   void Forward(const float* params, const BatchObservation& obs, float* log_probs, float* values,
                bool keep_for_backward);
-  void Backward(const float* params, float* grads, const float* dlog_probs, const float* dvalues);
+  // dhbar_extra (num_states x dim, or null): a gradient on hbar from elsewhere (the denoiser's
+  // conditioning), added to the heads'.
+  void Backward(const float* params, float* grads, const float* dlog_probs, const float* dvalues,
+                const float* dhbar_extra = nullptr);
+  // hbar (num_states x dim) of the last Forward.
+  const float* hbar() const { return net_->hbar(); }
 
   // The denoiser (null when the spec has none) and its sampling on the hbar of the last Forward:
   // spec().denoiser->samples placements per state of that Forward, out (num_states * samples x 6),
-  // one generator per state.
+  // one generator per state; DDIM with ddim_steps (-1: the spec's sample_steps; 0: ancestral).
   kernels::Denoiser<float>* denoiser() { return denoiser_.get(); }
-  void SampleDenoiser(const float* params, Rng* rngs, float* out, int ddim_steps = 0,
+  void SampleDenoiser(const float* params, Rng* rngs, float* out, int ddim_steps = -1,
                       double eta = 0.0);
 
   std::vector<std::string> ParamNames() const;

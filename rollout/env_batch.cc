@@ -33,8 +33,8 @@ EnvBatch::EnvBatch(const Setting& setting, const EnvBatchOptions& options)
   count_boxes_.assign(n, 0);
   count_cands_.assign(n, 0);
   arrived_done_.assign(n, 0);
-  model::AllocateObservation(n, setting_.capacity.max_items, setting_.capacity.max_candidates,
-                             &obs_);
+  model::AllocateObservation(n, setting_.capacity.max_items, setting_.capacity.max_leaves(), &obs_,
+                             options.cand_features);
 }
 
 EnvBatch::~EnvBatch() = default;
@@ -216,7 +216,7 @@ Status EnvBatch::Arrive(const Item* items) {
 }
 
 Status EnvBatch::AdmitCandidates(const Box3* placements, const int32_t* offsets,
-                                 CandidateSource source, AdmitResult* results) {
+                                 CandidateSource source, AdmitResult* results, bool dry_run) {
   GrowWorkspaces();
   ForEachSlot(
       [&](int32_t b, Workspace& ws) {
@@ -226,7 +226,7 @@ Status EnvBatch::AdmitCandidates(const Box3* placements, const int32_t* offsets,
         Environment& env = *envs_[b];
         env.BindWorkspace(&ws);
         StatusOr<int32_t> n = env.AdmitCandidates(placements + begin, count, source,
-                                                  results ? results + begin : nullptr);
+                                                  results ? results + begin : nullptr, dry_run);
         if (!n.ok()) status_[b] = n.status();
       },
       /*affinity=*/true);
@@ -243,17 +243,34 @@ int32_t EnvBatch::num_awaiting() const {
 
 Status EnvBatch::Restore(const std::vector<int64_t>& episode_count,
                          const std::vector<std::vector<int32_t>>& actions) {
+  return RestoreSlots(episode_count, actions, false);
+}
+
+Status EnvBatch::RestorePlacements(const std::vector<int64_t>& episode_count,
+                                   const std::vector<std::vector<int32_t>>& placements) {
+  for (const auto& p : placements)
+    if (p.size() % 6 != 0)
+      return InvalidArgument("EnvBatch::RestorePlacements: a slot's list is not 6 integers a step");
+  return RestoreSlots(episode_count, placements, true);
+}
+
+Status EnvBatch::RestoreSlots(const std::vector<int64_t>& episode_count,
+                              const std::vector<std::vector<int32_t>>& actions, bool placements) {
   if (options_.online)
     return FailedPrecondition("EnvBatch::Restore on an online batch (its items come from outside)");
   if (static_cast<int32_t>(episode_count.size()) != size() ||
       static_cast<int32_t>(actions.size()) != size())
     return InvalidArgument("EnvBatch::Restore: expected " + std::to_string(size()) + " slots");
   Workspace& ws = *workspaces_[0];
+  const size_t per_step = placements ? 6 : 1;
   for (int32_t b = 0; b < size(); ++b) {
     episodes_started_[b] = episode_count[b];
     PACKTREE_RETURN_IF_ERROR(ResetSlot(b, b + episode_count[b] * size(), ws));
-    for (size_t k = 0; k < actions[b].size(); ++k) {
-      StatusOr<StepResult> r = envs_[b]->Step(actions[b][k]);
+    for (size_t k = 0; k < actions[b].size() / per_step; ++k) {
+      const int32_t* a = actions[b].data() + k * per_step;
+      StatusOr<StepResult> r = placements
+                                   ? envs_[b]->StepPlacement({a[0], a[1], a[2], a[3], a[4], a[5]})
+                                   : envs_[b]->Step(a[0]);
       if (!r.ok())
         return Status(r.status().code(), "slot " + std::to_string(b) + " step " +
                                              std::to_string(k) + ": " + r.status().message());

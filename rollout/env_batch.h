@@ -52,6 +52,9 @@ struct EnvBatchOptions {
   bool write_observations = true;  // false: skip the observation tensors (pure env benchmarks)
   int32_t grain = 16;              // episodes per TBB task
   bool online = false;             // true: the caller gives every slot's items (Arrive)
+  // Columns per candidate row of the observation (model::kCandFeatures, or
+  // kCandFeaturesWithOrigin for a network with the diffusion proposer).
+  int32_t cand_features = model::kCandFeatures;
 };
 
 // Work done on each slot inside Step's parallel loop, just before the slot steps (it sees the
@@ -97,9 +100,10 @@ class EnvBatch {
   // placements[offsets[b] .. offsets[b+1]) for its shown item; each is admitted as a candidate
   // with `source` when feasible, stable, new and below the cap (Environment::AdmitCandidates).
   // results (optional, (offsets[B])) receives each outcome. Call Observe after.
+  // dry_run: test only, nothing is admitted (Environment::AdmitCandidates).
   Status AdmitCandidates(const Box3* placements, const int32_t* offsets,
                          CandidateSource source = CandidateSource::kProposer,
-                         AdmitResult* results = nullptr);
+                         AdmitResult* results = nullptr, bool dry_run = false);
   // Phase 4: writes the batch observation of every slot (after Step it is already written).
   void Observe();
 
@@ -111,6 +115,10 @@ class EnvBatch {
   // are cleared. Generated batches only.
   Status Restore(const std::vector<int64_t>& episode_count,
                  const std::vector<std::vector<int32_t>>& actions);
+  // The same with the placements made instead of candidate indices (6 integers x y z l w h per
+  // step): for a run whose candidates included proposals, which a replay does not regenerate.
+  Status RestorePlacements(const std::vector<int64_t>& episode_count,
+                           const std::vector<std::vector<int32_t>>& placements);
 
   int32_t size() const { return options_.batch_size; }
   const Setting& setting() const { return setting_; }
@@ -137,6 +145,8 @@ class EnvBatch {
 
  private:
   Status ResetSlot(int32_t b, int64_t episode_id, Workspace& ws);
+  Status RestoreSlots(const std::vector<int64_t>& episode_count,
+                      const std::vector<std::vector<int32_t>>& actions, bool placements);
   void ApplySlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step);
   void GenerateSlot(int32_t b, Workspace& ws);
   void ArriveSlot(int32_t b, const Item& item, Workspace& ws);

@@ -73,16 +73,24 @@ int RunTrain(const TrainCliOptions& o) {
     std::snprintf(text, sizeof text, "%.1f%%", 100 * v);
     return std::string(text);
   };
+  const bool proposer = config.diffusion_samples > 0;
   options.on_progress = [&](const train::TrainProgress& p) {
     bar.Update(by_time ? static_cast<int64_t>(p.wall_seconds) : p.env_steps);
+    // The proposer's share of feasible samples, of new leaves among them, of decisions taken.
+    const std::string proposals =
+        proposer ? "  proposals feasible " + percent(p.proposal_feasible) + " novel " +
+                       percent(p.proposal_novel) +
+                       (p.proposals_joined ? " picked " + percent(p.proposal_picked)
+                                           : std::string(" (not joined)"))
+                 : std::string();
     if (!bar.is_tty() && p.updates % 10 == 0)
       std::fprintf(stderr,
-                   "update %lld  steps %lld  %.0f steps/s  train %.1f%%  val %s (best %s)\n",
+                   "update %lld  steps %lld  %.0f steps/s  train %.1f%%  val %s (best %s)%s\n",
                    static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
                    p.steps_per_second, 100 * p.train_utilization, percent(p.validation).c_str(),
-                   percent(p.best_validation).c_str());
+                   percent(p.best_validation).c_str(), proposals.c_str());
     bar.SetSuffix("val " + percent(p.validation) + " best " + percent(p.best_validation) + " " +
-                  std::to_string(static_cast<int>(p.steps_per_second)) + " steps/s");
+                  std::to_string(static_cast<int>(p.steps_per_second)) + " steps/s" + proposals);
   };
   StatusOr<train::TrainResult> result = train::Train(config, options);
   bar.Finish();

@@ -10,6 +10,7 @@ packtree_add_library(train
     replay_verify.cc
     trainer.cc
     trainer_rollout.cc
+    trainer_diffusion.cc
     trainer_update.cc
     trainer_state.cc
   DEPS packtree::rollout packtree::model packtree::kernels packtree::core TBB::tbb

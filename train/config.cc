@@ -39,6 +39,10 @@ void ForEachField(TrainConfig& c, F f) {
   f("warm_heuristic", c.warm_heuristic);
   f("warm_updates", c.warm_updates);
   f("bc_coef", c.bc_coef);
+  f("diffusion_coef", c.diffusion_coef);
+  f("diffusion_target", c.diffusion_target);
+  f("diffusion_condition", c.diffusion_condition);
+  f("diffusion_join", c.diffusion_join);
   f("val_sequences", c.val_sequences);
   f("val_seed", c.val_seed);
   f("val_every", c.val_every);
@@ -107,6 +111,12 @@ Status TrainConfig::Validate() const {
   if (gae_lambda < 0 || gae_lambda > 1) return bad("gae_lambda", "must be in [0, 1]");
   if (algorithm != "ppo" && algorithm != "a2c") return bad("algorithm", "must be ppo or a2c");
   PACKTREE_RETURN_IF_ERROR(model::ModelSpec::FromConfig(*this).status());
+  if (!(diffusion_coef >= 0)) return bad("diffusion_coef", "must be >= 0");
+  if (diffusion_target != "advantage" && diffusion_target != "taken")
+    return bad("diffusion_target", "must be advantage or taken");
+  if (diffusion_condition != "detached" && diffusion_condition != "joint")
+    return bad("diffusion_condition", "must be detached or joint");
+  if (!(diffusion_join >= 0)) return bad("diffusion_join", "must be >= 0 (a share; > 1: never)");
   if (val_sequences <= 0) return bad("val_sequences", "must be positive");
   if (val_every <= 0) return bad("val_every", "must be positive");
   if (checkpoint_every <= 0) return bad("checkpoint_every", "must be positive");

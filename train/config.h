@@ -48,6 +48,18 @@ struct TrainConfig : model::ModelConfig {
   std::string warm_heuristic = "first-fit";
   int32_t warm_updates = 30;
   double bc_coef = 1.0;
+  // The diffusion proposer's training (docs/diffusion.md; the model's diffusion_* keys size it,
+  // diffusion_samples > 0 turns it on). Loss: diffusion_coef x the epsilon-prediction MSE of the
+  // placements taken, each weighted by diffusion_target: "advantage" (max(0, normalised
+  // advantage): better-than-expected decisions only) or "taken" (every decision, weight 1).
+  // diffusion_condition: "detached" (hbar is an input, no gradient into the encoder) or "joint"
+  // (the denoiser's gradient flows into the encoder too). The proposals join the candidates once
+  // the heuristic warm start is over and the share of samples that AdmitPlacement accepts over an
+  // iteration reaches diffusion_join (before that they are sampled and tested only).
+  double diffusion_coef = 1.0;
+  std::string diffusion_target = "advantage";
+  std::string diffusion_condition = "detached";
+  double diffusion_join = 0.5;
   // Validation (greedy, on a fixed set never used for testing) and checkpoints.
   int32_t val_sequences = 200;
   uint64_t val_seed = 1000003;

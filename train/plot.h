@@ -20,7 +20,8 @@ struct CurvePoint {
 // The header of a train_log.csv (written by the trainer, docs/training.md).
 inline constexpr const char* kTrainLogHeader =
     "update,env_steps,wall_s,steps_per_s,train_uti,val_uti,best_val_uti,policy_loss,value_loss,"
-    "entropy,approx_kl,bc_coef";
+    "entropy,approx_kl,bc_coef,diffusion_loss,proposal_feasible,proposal_novel,proposal_picked,"
+    "proposals_joined";
 
 // One data row of a train_log.csv (docs/training.md): its update number and the point (columns
 // env_steps, wall_s, train_uti, val_uti). False when the line is not such a row.

@@ -242,22 +242,36 @@ model::StateView ReplayBuffer::View(int64_t t) const {
   return StateBlock::View(arena_.data() + block_begin_[t], num_boxes_[t], num_cands_[t], item_[t]);
 }
 
-void ReplayBuffer::LayoutGather(const int64_t* indices, int32_t n,
-                                model::BatchObservation* out) const {
+model::StateView ReplayBuffer::GatherView(int64_t t, bool scheme_leaves_only) const {
+  model::StateView v = View(t);
+  if (scheme_leaves_only) {
+    int32_t m = 0;
+    while (m < v.num_candidates &&
+           v.cand_source[m] == static_cast<uint8_t>(CandidateSource::kScheme))
+      ++m;
+    v.num_candidates = m;
+  }
+  return v;
+}
+
+void ReplayBuffer::LayoutGather(const int64_t* indices, int32_t n, model::BatchObservation* out,
+                                bool scheme_leaves_only) const {
   thread_local std::vector<int32_t> nb, nc;  // per-thread scratch, grown once
   nb.resize(n);
   nc.resize(n);
   for (int32_t i = 0; i < n; ++i) {
     nb[i] = num_boxes_[indices[i]];
-    nc[i] = num_cands_[indices[i]];
+    nc[i] =
+        scheme_leaves_only ? GatherView(indices[i], true).num_candidates : num_cands_[indices[i]];
   }
   model::LayoutObservation(n, nb.data(), nc.data(), out);
 }
 
-void ReplayBuffer::GatherReference(const int64_t* indices, int32_t n,
-                                   model::BatchObservation* out) const {
-  LayoutGather(indices, n, out);
-  for (int32_t i = 0; i < n; ++i) model::WriteStateRows(bin_, i, View(indices[i]), out);
+void ReplayBuffer::GatherReference(const int64_t* indices, int32_t n, model::BatchObservation* out,
+                                   bool scheme_leaves_only) const {
+  LayoutGather(indices, n, out, scheme_leaves_only);
+  for (int32_t i = 0; i < n; ++i)
+    model::WriteStateRows(bin_, i, GatherView(indices[i], scheme_leaves_only), out);
 }
 
 namespace {
@@ -265,15 +279,16 @@ namespace {
 constexpr int32_t kGatherGrain = 32;
 }  // namespace
 
-void ReplayBuffer::Gather(const int64_t* indices, int32_t n, model::BatchObservation* out) const {
-  if (n < 2 * kGatherGrain) return GatherReference(indices, n, out);
-  LayoutGather(indices, n, out);
+void ReplayBuffer::Gather(const int64_t* indices, int32_t n, model::BatchObservation* out,
+                          bool scheme_leaves_only) const {
+  if (n < 2 * kGatherGrain) return GatherReference(indices, n, out, scheme_leaves_only);
+  LayoutGather(indices, n, out, scheme_leaves_only);
   // Every state's rows go to its own offsets, so any split over threads writes the same bytes.
-  tbb::parallel_for(tbb::blocked_range<int32_t>(0, n, kGatherGrain),
-                    [&](const tbb::blocked_range<int32_t>& r) {
-                      for (int32_t i = r.begin(); i < r.end(); ++i)
-                        model::WriteStateRows(bin_, i, View(indices[i]), out);
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<int32_t>(0, n, kGatherGrain), [&](const tbb::blocked_range<int32_t>& r) {
+        for (int32_t i = r.begin(); i < r.end(); ++i)
+          model::WriteStateRows(bin_, i, GatherView(indices[i], scheme_leaves_only), out);
+      });
 }
 
 std::vector<std::vector<int64_t>> ReplayBuffer::ShuffledMinibatches(int32_t minibatch,

@@ -86,11 +86,15 @@ class ReplayBuffer {
   // Rebuilds the network input of transitions indices[0..n) into `out` (which must have been
   // sized by model::AllocateObservation for at least n states). Splits the states over oneTBB
   // threads when n >= 64; the rows are the same bytes whatever the thread count, and the same
-  // as GatherReference's.
-  void Gather(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
+  // as GatherReference's. scheme_leaves_only: each state with its scheme's leaves only (the
+  // leading candidates of source kScheme; proposals are always admitted after them), the state
+  // the first pass of a decision with the diffusion proposer saw.
+  void Gather(const int64_t* indices, int32_t n, model::BatchObservation* out,
+              bool scheme_leaves_only = false) const;
   // The simple serial path (model::LayoutObservation + model::WriteStateRows over View): the
   // reference the tests compare Gather with.
-  void GatherReference(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
+  void GatherReference(const int64_t* indices, int32_t n, model::BatchObservation* out,
+                       bool scheme_leaves_only = false) const;
 
   // A seeded permutation of [0, size()) split into minibatches of `minibatch` (the last may be
   // shorter): the same seed gives the same batches whatever the thread count.
@@ -140,7 +144,10 @@ class ReplayBuffer {
   void WriteSlot(const Environment& env, int32_t b);
 
   // Sets out's offsets for transitions indices[0..n) (model::LayoutObservation).
-  void LayoutGather(const int64_t* indices, int32_t n, model::BatchObservation* out) const;
+  void LayoutGather(const int64_t* indices, int32_t n, model::BatchObservation* out,
+                    bool scheme_leaves_only) const;
+  // The view of transition t, with its scheme's leaves only when scheme_leaves_only.
+  model::StateView GatherView(int64_t t, bool scheme_leaves_only) const;
 
   Size3 bin_;
   ReplayCapacity cap_;

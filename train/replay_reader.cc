@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
+#include "core/proposal.h"
 #include "rollout/env_batch.h"
 #include "train/internal/replay_schema.h"
 #include "train/replay_io.h"
@@ -228,6 +229,9 @@ StatusOr<Setting> SettingFromConfigJson(const std::string& config_json) {
     definition = config["setting_definition"].get<std::string>();
   if (definition.empty() && !RenamedPreset(name).empty()) name = RenamedPreset(name);
   PACKTREE_ASSIGN_OR_RETURN(Setting setting, ResolveSetting(name, overrides));
+  // The proposer's room beside the scheme's leaves, as model::ModelConfig::ResolveSetting.
+  if (config.contains("diffusion_samples") && config["diffusion_samples"].is_number_integer())
+    ReserveProposalRoom(config["diffusion_samples"].get<int32_t>(), &setting);
   if (!definition.empty() && definition != setting.Definition())
     return FailedPrecondition("config JSON: written on '" + definition + "', " + name +
                               " now resolves to '" + setting.Definition() +

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <optional>
 
+#include "core/proposal.h"
 #include "train/internal/trainer_impl.h"
 
 namespace packtree::train {
@@ -29,17 +30,20 @@ Status MakeDirs(const std::string& dir) {
 }  // namespace
 
 Status Trainer::Setup() {
+  const model::ModelSpec spec = ModelSpecOf(config_);
+  proposer_ = spec.denoiser.has_value();
   rollout::EnvBatchOptions eo;
   eo.batch_size = config_.num_envs;
   eo.seed = config_.seed;
+  eo.cand_features = spec.cand_features;
   env_ = std::make_unique<rollout::EnvBatch>(setting_, eo);
   const int64_t transitions = int64_t{config_.num_envs} * config_.horizon;
+  const int32_t leaves = setting_.capacity.max_leaves();
   ReplayCapacity cap;
   cap.transitions = transitions;
   cap.boxes = transitions * setting_.capacity.max_items;
-  cap.candidates = transitions * setting_.capacity.max_candidates;
+  cap.candidates = transitions * leaves;
   replay_ = std::make_unique<ReplayBuffer>(setting_.bin, cap);
-  const model::ModelSpec spec = ModelSpecOf(config_);
   act_model_ = std::make_unique<PolicyModel>(
       spec, setting_, std::max(config_.num_envs, config_.val_sequences), false);
   // A2C takes the whole iteration as one minibatch.
@@ -49,8 +53,11 @@ Status Trainer::Setup() {
   lanes_.resize(threads_);
   for (Lane& lane : lanes_) {
     lane.model = std::make_unique<PolicyModel>(spec, setting_, chunk_states, true);
-    model::AllocateObservation(chunk_states, setting_.capacity.max_items,
-                               setting_.capacity.max_candidates, &lane.obs);
+    model::AllocateObservation(chunk_states, setting_.capacity.max_items, leaves, &lane.obs,
+                               spec.cand_features);
+    if (proposer_)
+      model::AllocateObservation(chunk_states, setting_.capacity.max_items, leaves, &lane.cond_obs,
+                                 spec.cand_features);
   }
   const int32_t max_chunks = (max_minibatch + kGradChunk - 1) / kGradChunk;
   chunk_grads_.resize(max_chunks);
@@ -66,9 +73,16 @@ Status Trainer::Setup() {
     PACKTREE_ASSIGN_OR_RETURN(heuristic_, MakeHeuristic(config_.warm_heuristic, setting_));
     heuristic_ws_ = std::make_unique<Workspace>(setting_);
   }
-  const int32_t max_c =
-      std::max(config_.num_envs, config_.val_sequences) * setting_.capacity.max_candidates;
-  log_probs_.resize(max_c);
+  const int32_t max_states = std::max(config_.num_envs, config_.val_sequences);
+  log_probs_.resize(int64_t{max_states} * leaves);
+  if (proposer_) {
+    const int64_t rows = int64_t{max_states} * spec.denoiser->samples;
+    samples_.resize(rows * kProposalDim);
+    proposal_boxes_.resize(rows);
+    admit_results_.resize(rows);
+    proposal_offsets_.resize(max_states + 1);
+    proposal_rngs_.resize(max_states);
+  }
   values_.resize(std::max(config_.num_envs, config_.val_sequences));
   chosen_log_probs_.resize(config_.num_envs);
   last_values_.resize(config_.num_envs);

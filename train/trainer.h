@@ -23,6 +23,11 @@ struct TrainProgress {
   double validation = -1;        // last greedy validation utilization (-1: none yet)
   double best_validation = -1;
   double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, bc_coef = 0;
+  // The diffusion proposer (0 without one), over the last iteration: the denoiser's loss, the
+  // share of samples AdmitPlacement accepts (feasibility), the share of those that are new
+  // leaves (novelty), and the share of decisions that chose a proposal (0 before they join).
+  double diffusion_loss = 0, proposal_feasible = 0, proposal_novel = 0, proposal_picked = 0;
+  bool proposals_joined = false;
   double rollout_seconds = 0, update_seconds = 0, validation_seconds = 0;  // cumulative
   // The split above covers the wall time from this second on: 0, or the resume point of a
   // checkpoint written before checkpoints kept the split.

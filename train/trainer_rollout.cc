@@ -24,13 +24,39 @@ Status Trainer::Rollout() {
   const int32_t n = config_.num_envs;
   const bool bc = heuristic_ && progress_.updates < config_.warm_updates;
   replay_->Clear();
+  proposal_counts_ = {};
+  const bool open = proposals_open();
   for (int32_t t = 0; t < config_.horizon; ++t) {
+    act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
+                        values_.data(), false);
+    if (proposer_) {
+      // The first pass's hbar conditions the denoiser; with the proposals joined, the second
+      // pass over all leaves decides (docs/diffusion.md).
+      PACKTREE_RETURN_IF_ERROR(Propose(*env_, config_.seed, !open, &proposal_counts_));
+      if (open) {
+        env_->Observe();
+        act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
+                            values_.data(), false);
+      }
+    }
     const model::BatchObservation& obs = env_->observation();
-    act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < n; ++b) {
       const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
       actions_[b] = SampleRow(log_probs_.data() + c0, nc, rng_.NextDouble());
       chosen_log_probs_[b] = log_probs_[c0 + actions_[b]];
+      if (proposer_) {
+        const CandidateSet& leaves = env_->env(b).candidates();
+        if (open) {
+          ++proposal_counts_.decisions;
+          proposal_counts_.picked +=
+              leaves.source[actions_[b]] == static_cast<uint8_t>(CandidateSource::kProposer);
+        }
+        // A resume cannot regenerate proposals: the in-flight episodes keep their placements.
+        const Box3 p = leaves.placement(actions_[b]);
+        slot_actions_[b].insert(slot_actions_[b].end(), {p.x, p.y, p.z, p.l, p.w, p.h});
+      } else {
+        slot_actions_[b].push_back(actions_[b]);
+      }
       heuristic_actions_[b] = -1;
       if (bc) {
         const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
@@ -40,7 +66,6 @@ Status Trainer::Rollout() {
             CandidateIndex(heuristic_->Decide(env, hr), env.candidates(), heuristic_->name());
         heuristic_actions_[b] = a.ok() ? *a : -1;
       }
-      slot_actions_[b].push_back(actions_[b]);
     }
     // The append runs inside the step's parallel loop (ReplayBuffer::AppendAndStep).
     PACKTREE_RETURN_IF_ERROR(replay_
@@ -61,6 +86,18 @@ Status Trainer::Rollout() {
   act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
                       last_values_.data(), false);
   progress_.env_steps += int64_t{n} * config_.horizon;
+  if (proposer_) {
+    const ProposalCounts& c = proposal_counts_;
+    progress_.proposal_feasible = c.sampled > 0 ? static_cast<double>(c.feasible) / c.sampled : 0;
+    progress_.proposal_novel = c.feasible > 0 ? static_cast<double>(c.novel) / c.feasible : 0;
+    progress_.proposal_picked = c.decisions > 0 ? static_cast<double>(c.picked) / c.decisions : 0;
+    // The gate (the paper's heuristics as early-training constraints): the proposals join once
+    // the warm start is over and the iteration's feasibility rate reaches diffusion_join.
+    if (!open && !bc && progress_.proposal_feasible >= config_.diffusion_join &&
+        config_.diffusion_join <= 1.0)
+      proposals_from_update_ = progress_.updates;
+    progress_.proposals_joined = proposals_open();
+  }
   return Status::Ok();
 }
 
@@ -98,13 +135,22 @@ StatusOr<double> Trainer::Validate() {
   rollout::EnvBatchOptions eo;
   eo.batch_size = v;
   eo.seed = config_.val_seed;
+  eo.cand_features = act_model_->spec().cand_features;
   rollout::EnvBatch val(setting_, eo);
   PACKTREE_RETURN_IF_ERROR(val.Reset());
   std::vector<double> uti(v, -1.0);
   int32_t remaining = v;
+  ProposalCounts unused;
   while (remaining > 0) {
+    act_model_->Forward(act_model_->store().data(), val.observation(), log_probs_.data(),
+                        values_.data(), false);
+    if (proposer_ && proposals_open()) {
+      PACKTREE_RETURN_IF_ERROR(Propose(val, config_.val_seed, false, &unused));
+      val.Observe();
+      act_model_->Forward(act_model_->store().data(), val.observation(), log_probs_.data(),
+                          values_.data(), false);
+    }
     const model::BatchObservation& obs = val.observation();
-    act_model_->Forward(act_model_->store().data(), obs, log_probs_.data(), values_.data(), false);
     for (int32_t b = 0; b < v; ++b)
       actions_[b] = model::GreedyCandidate(log_probs_.data() + obs.cand_offsets[b],
                                            obs.cand_offsets[b + 1] - obs.cand_offsets[b]);

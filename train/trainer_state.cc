@@ -37,6 +37,7 @@ Status Trainer::SaveTo(const std::string& path) {
   c.update_ms = ms(progress_.update_seconds);
   c.validation_ms = ms(progress_.validation_seconds);
   c.split_since_ms = ms(progress_.split_since_seconds);
+  c.proposals_from_update = proposals_from_update_;
   return SaveCheckpoint(path, c);
 }
 
@@ -72,7 +73,11 @@ Status Trainer::Resume(const std::string& path) {
   progress_.update_seconds = c.update_ms / 1000.0;
   progress_.validation_seconds = c.validation_ms / 1000.0;
   progress_.split_since_seconds = c.split_since_ms / 1000.0;
-  return env_->Restore(c.slot_episodes, slot_actions_);
+  proposals_from_update_ = c.proposals_from_update;
+  progress_.proposals_joined = proposals_open();
+  // With the proposer, each slot's list holds the placements made (6 integers a step).
+  return proposer_ ? env_->RestorePlacements(c.slot_episodes, slot_actions_)
+                   : env_->Restore(c.slot_episodes, slot_actions_);
 }
 
 Status Trainer::RestoreLog(const std::string& path) {
@@ -102,10 +107,12 @@ Status Trainer::RestoreLog(const std::string& path) {
 Status Trainer::WriteLogRow() {
   const TrainProgress& p = progress_;
   std::FILE* log = log_.get();
-  std::fprintf(log, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n",
-               static_cast<long long>(p.updates), static_cast<long long>(p.env_steps),
-               p.wall_seconds, p.steps_per_second, p.train_utilization, p.validation,
-               p.best_validation, p.policy_loss, p.value_loss, p.entropy, p.approx_kl, p.bc_coef);
+  std::fprintf(
+      log, "%lld,%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.6f,%.4f,%.4f,%.4f,%d\n",
+      static_cast<long long>(p.updates), static_cast<long long>(p.env_steps), p.wall_seconds,
+      p.steps_per_second, p.train_utilization, p.validation, p.best_validation, p.policy_loss,
+      p.value_loss, p.entropy, p.approx_kl, p.bc_coef, p.diffusion_loss, p.proposal_feasible,
+      p.proposal_novel, p.proposal_picked, p.proposals_joined ? 1 : 0);
   if (std::ferror(log) || std::fflush(log) != 0)
     return IoError(options_.out_dir + "/train_log.csv: cannot write (disk full?)");
   return Status::Ok();

@@ -72,7 +72,10 @@ void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_
   std::vector<float>& grads = chunk_grads_[chunk];
   std::fill(grads.begin(), grads.end(), 0.0f);
   model.Backward(params, grads.data(), lane.dlp.data(), lane.dv.data());
-  chunk_stats_[chunk] = {st.policy_loss * k, vl * k, st.entropy * k, st.approx_kl * k};
+  const double dl = proposer_ && config_.diffusion_coef > 0
+                        ? DenoiserGradient(lane, idx, k, total, grads.data())
+                        : 0.0;
+  chunk_stats_[chunk] = {st.policy_loss * k, vl * k, st.entropy * k, st.approx_kl * k, dl};
 }
 
 void Trainer::Update() {
@@ -88,9 +91,10 @@ void Trainer::Update() {
   ppo.clip = a2c ? 1e9 : config_.clip;
   ppo.entropy_coef = config_.entropy_coef;
   float* params = act_model_->store().data();
-  double sum_pl = 0, sum_vl = 0, sum_ent = 0, sum_kl = 0;
+  double sum_pl = 0, sum_vl = 0, sum_ent = 0, sum_kl = 0, sum_dl = 0;
   int64_t count = 0;
   for (int epoch = 0; epoch < epochs; ++epoch) {
+    epoch_ = epoch;
     const auto batches = replay_->ShuffledMinibatches(mb, rng_);
     for (const auto& batch : batches) {
       // Fixed chunks (kGradChunk), computed by whichever lane is free, reduced in a fixed tree.
@@ -112,6 +116,7 @@ void Trainer::Update() {
         sum_vl += chunk_stats_[c].vl;
         sum_ent += chunk_stats_[c].ent;
         sum_kl += chunk_stats_[c].kl;
+        sum_dl += chunk_stats_[c].dl;
       }
       count += total;
     }
@@ -120,6 +125,7 @@ void Trainer::Update() {
   progress_.value_loss = sum_vl / count;
   progress_.entropy = sum_ent / count;
   progress_.approx_kl = sum_kl / count;
+  progress_.diffusion_loss = sum_dl / count;
   progress_.bc_coef = bc_coef;
   ++progress_.updates;
 }

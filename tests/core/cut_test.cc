@@ -146,34 +146,26 @@ INSTANTIATE_TEST_SUITE_P(Cases, Cut,
                                   "to" + std::to_string(c.side_max);
                          });
 
-// core/item_source.h documents CUT-1 as "sorted by bottom z, then y, then x". Found by this test:
-// the bottom z order holds, the tie order does not. GenerateCut({10,10,10}, 2, 5, false,
-// Rng(0, 1)) and 244 more of Rng(0..299, 1) break (z, y, x) order; on {12,7,9} sides [2,4] with
-// Rng(196, 1) the first pieces come as (z,y,x) = (0,0,0) (0,0,3) (0,3,0) (0,3,2) (0,0,5) ...:
-// ties look like the order in which the cut recursion emitted the pieces (a stable sort by z
-// alone). Either the sort or the header's sentence should change; the pack-back property holds
-// either way (every CUT-1 test above passes). Fixed in 45934e4; kept as a regression test.
-TEST(CutOrder, Cut1TiesAreBrokenByYThenX) {
-  int broken = 0, first_seed = -1;
-  size_t first_item = 0;
+// CUT-1 is sorted by bottom z with ties in random order (core/item_source.h). Until 2026-12-18
+// ties were broken by (y, x): a policy trained on that order rebuilt the cut row by row (99.5%
+// on generated sequences) and packed 59% of the public CUT-1 file, whose first layer cannot be in
+// (z, y, x) or (z, x, y) order (docs/settings.md). Checked here: z never decreases, ties are not
+// in raster order in most cuts, and the order depends on the generator (two seeds differ).
+TEST(CutOrder, Cut1IsByBottomZWithTiesInRandomOrder) {
+  int raster = 0;
   for (int seed = 0; seed < 300; ++seed) {
     Rng rng(seed, 1);
     const CutSequence cut = GenerateCut({10, 10, 10}, 2, 5, false, rng);
+    bool in_raster = true;
     for (size_t i = 1; i < cut.positions.size(); ++i) {
       const Box3& a = cut.positions[i - 1];
       const Box3& b = cut.positions[i];
-      if (std::tie(a.z, a.y, a.x) > std::tie(b.z, b.y, b.x)) {
-        if (broken++ == 0) {
-          first_seed = seed;
-          first_item = i;
-        }
-        break;
-      }
+      ASSERT_LE(a.z, b.z) << "seed " << seed << " item " << i;
+      in_raster &= std::tie(a.z, a.y, a.x) < std::tie(b.z, b.y, b.x);
     }
+    raster += in_raster;
   }
-  EXPECT_EQ(broken, 0) << broken << " of 300 CUT-1 cuts of 10x10x10 (sides 2..5) are not sorted "
-                       << "by (z, y, x); first: Rng(" << first_seed << ", 1) at item "
-                       << first_item;
+  EXPECT_LT(raster, 30) << raster << " of 300 CUT-1 cuts are in (z, y, x) order";
 }
 
 TEST(CutSettings, GeneratedSequencesFillTheBin) {

@@ -80,15 +80,40 @@ TEST(ModelSpec, EveryInvalidFieldIsNamed) {
   EXPECT_NE(stale.Validate().message().find("the observation writer gives 8"), std::string::npos);
   ModelSpec denoised;
   denoised.denoiser.emplace();
+  // A proposer's network reads the origin feature: without it the spec is refused.
+  ExpectNamesField(denoised.Validate(), "cand_features");
+  denoised.cand_features = kCandFeaturesWithOrigin;
   EXPECT_TRUE(denoised.Validate().ok());
   denoised.denoiser->samples = 0;
-  ExpectNamesField(denoised.Validate(), "denoiser.samples");
+  ExpectNamesField(denoised.Validate(), "diffusion_samples");
   denoised.denoiser.emplace();
   denoised.denoiser->hidden = {};
-  ExpectNamesField(denoised.Validate(), "denoiser.hidden");
+  ExpectNamesField(denoised.Validate(), "diffusion_width");
+  denoised.denoiser.emplace();
+  denoised.denoiser->sample_steps = denoised.denoiser->steps + 1;
+  ExpectNamesField(denoised.Validate(), "diffusion_sample_steps");
   denoised.denoiser.emplace();
   denoised.denoiser->beta_end = 1.5;
-  ExpectNamesField(denoised.Validate(), "denoiser.beta_start");
+  ExpectNamesField(denoised.Validate(), "diffusion beta_start");
+  // The config keys: diffusion_samples > 0 builds the denoiser and the origin feature.
+  ModelConfig with_proposer;
+  with_proposer.diffusion_samples = 8;
+  with_proposer.diffusion_layers = 3;
+  with_proposer.diffusion_width = 32;
+  StatusOr<ModelSpec> built = ModelSpec::FromConfig(with_proposer);
+  ASSERT_TRUE(built.ok()) << built.status().message();
+  ASSERT_TRUE(built->denoiser.has_value());
+  EXPECT_EQ(built->denoiser->samples, 8);
+  EXPECT_EQ(built->denoiser->hidden, std::vector<int32_t>({32, 32, 32}));
+  EXPECT_EQ(built->cand_features, kCandFeaturesWithOrigin);
+  with_proposer.diffusion_samples = -1;
+  ExpectNamesField(ModelSpec::FromConfig(with_proposer).status(), "diffusion_samples");
+  // Its setting gets room for the proposals unless an override chose it.
+  with_proposer.diffusion_samples = 8;
+  EXPECT_EQ(with_proposer.ResolveSetting()->capacity.max_proposals, 8);
+  with_proposer.setting_overrides = {"capacity.max_proposals=3"};
+  EXPECT_EQ(with_proposer.ResolveSetting()->capacity.max_proposals, 3);
+  EXPECT_EQ(ModelConfig().ResolveSetting()->capacity.max_proposals, 0);
 }
 
 TEST(ModelConfig, FromJsonReadsTheModelKeysAndSkipsTheTrainers) {

@@ -42,13 +42,14 @@ struct TwoStates {
   Setting setting = *NamedSetting("pct-s1");
   Environment env0{setting}, env1{setting};
   BatchObservation obs;
-  TwoStates() {
+  explicit TwoStates(int32_t cand_dim = kCandFeatures) {
     Environment* envs[2] = {&env0, &env1};
     for (int k = 0; k < 2; ++k) {
       PACKTREE_CHECK(envs[k]->Reset(*GenerateSequence(setting, 1, k), 7 + k).ok());
       for (int step = 0; step < 3 + 2 * k; ++step) PACKTREE_CHECK(envs[k]->Step(0).ok());
     }
-    AllocateObservation(2, setting.capacity.max_items, setting.capacity.max_candidates, &obs);
+    AllocateObservation(2, setting.capacity.max_items, setting.capacity.max_candidates, &obs,
+                        cand_dim);
     const int32_t nb[2] = {env0.num_packed(), env1.num_packed()};
     const int32_t nc[2] = {env0.candidates().n, env1.candidates().n};
     LayoutObservation(2, nb, nc, &obs);
@@ -63,6 +64,7 @@ TEST(PolicyModel, TheDenoiserComesAfterTodaysLayoutAndLeavesItUnchanged) {
     plain.encoder = encoder;
     ModelSpec with = plain;
     with.denoiser.emplace();
+    with.cand_features = kCandFeaturesWithOrigin;
     PolicyModel a(plain, s, 2, false), b(with, s, 2, false);
     EXPECT_EQ(a.denoiser(), nullptr);
     ASSERT_NE(b.denoiser(), nullptr);
@@ -70,13 +72,19 @@ TEST(PolicyModel, TheDenoiserComesAfterTodaysLayoutAndLeavesItUnchanged) {
     const std::vector<int32_t> ra = a.ParamRows(), rb = b.ParamRows();
     const std::vector<int32_t> ca = a.ParamCols(), cb = b.ParamCols();
     ASSERT_GT(nb.size(), na.size());
-    for (size_t i = 0; i < na.size(); ++i) {  // today's tensors first, same names, shapes, offsets
+    // Today's tensors first, same names and shapes, except that the candidate embedding's first
+    // layer reads one more feature (the origin): one more row.
+    int widened = 0;
+    for (size_t i = 0; i < na.size(); ++i) {
       EXPECT_EQ(nb[i], na[i]);
-      EXPECT_EQ(rb[i], ra[i]);
       EXPECT_EQ(cb[i], ca[i]);
-      EXPECT_EQ(b.store().slice(static_cast<int>(i)).offset,
-                a.store().slice(static_cast<int>(i)).offset);
+      if (rb[i] != ra[i]) {
+        EXPECT_EQ(ra[i], kCandFeatures) << na[i];
+        EXPECT_EQ(rb[i], kCandFeaturesWithOrigin) << na[i];
+        ++widened;
+      }
     }
+    EXPECT_EQ(widened, 1);
     for (size_t i = na.size(); i < nb.size(); ++i)
       EXPECT_EQ(nb[i].rfind("denoiser.", 0), 0u) << nb[i];
     EXPECT_EQ(nb[na.size()], "denoiser.time_embedding");
@@ -84,20 +92,16 @@ TEST(PolicyModel, TheDenoiserComesAfterTodaysLayoutAndLeavesItUnchanged) {
     kernels::ParameterStore<float> alone;
     kernels::Denoiser<float> d(&alone, "denoiser", with.DenoiserConfig(2));
     alone.Finalize();
-    EXPECT_EQ(b.store().size() - a.store().size(), alone.size());
-    // Init draws the network's values first, exactly as without the denoiser.
-    Rng ra_init(5), rb_init(5);
-    a.Init(ra_init, a.store().data());
-    b.Init(rb_init, b.store().data());
-    EXPECT_TRUE(
-        std::equal(a.store().data(), a.store().data() + a.store().size(), b.store().data()));
+    // Plus the origin feature's row of the candidate embedding.
+    EXPECT_EQ(b.store().size() - a.store().size(), alone.size() + with.embed_hidden);
   }
 }
 
 TEST(PolicyModel, TheDenoiserSamplesOnTheModelsHbar) {
-  TwoStates t;
+  TwoStates t(kCandFeaturesWithOrigin);
   ModelSpec spec;
   spec.denoiser.emplace();
+  spec.cand_features = kCandFeaturesWithOrigin;
   spec.denoiser->samples = 5;
   spec.denoiser->steps = 20;
   PolicyModel m(spec, t.setting, 2, false);
@@ -121,7 +125,8 @@ TEST(PolicyModel, TheDenoiserSamplesOnTheModelsHbar) {
   std::copy(m.store().data() + first, m.store().data() + m.store().size(), alone.data());
   std::vector<Rng> rngs2 = {Rng(3, 0), Rng(3, 1)};
   std::vector<float> expected(rows * 6);
-  d.Sample(alone.data(), 2, spec.denoiser->samples, hbar.data(), rngs2.data(), expected.data());
+  d.Sample(alone.data(), 2, spec.denoiser->samples, hbar.data(), rngs2.data(), expected.data(),
+           spec.denoiser->sample_steps);
   EXPECT_EQ(out, expected);
 
   // It is conditioned on that hbar: another state's hbar gives other samples.
@@ -129,16 +134,14 @@ TEST(PolicyModel, TheDenoiserSamplesOnTheModelsHbar) {
   swapped.insert(swapped.end(), hbar.begin(), hbar.begin() + dim);
   std::vector<Rng> rngs3 = {Rng(3, 0), Rng(3, 1)};
   std::vector<float> other(rows * 6);
-  d.Sample(alone.data(), 2, spec.denoiser->samples, swapped.data(), rngs3.data(), other.data());
+  d.Sample(alone.data(), 2, spec.denoiser->samples, swapped.data(), rngs3.data(), other.data(),
+           spec.denoiser->sample_steps);
   EXPECT_NE(other, expected);
-  // And the policy's outputs do not depend on the denoiser being there.
-  ModelSpec plain;
-  PolicyModel p(plain, t.setting, 2, false);
-  std::copy(m.store().data(), m.store().data() + p.store().size(), p.store().data());
-  std::vector<float> lp2(t.obs.num_candidates), v2(2);
-  p.Forward(p.store().data(), t.obs, lp2.data(), v2.data(), false);
-  EXPECT_EQ(lp2, log_probs);
-  EXPECT_EQ(v2, values);
+  // Ancestral sampling (all T steps) is another sampler: other samples from the same start.
+  std::vector<Rng> rngs4 = {Rng(3, 0), Rng(3, 1)};
+  std::vector<float> ancestral(rows * 6);
+  m.SampleDenoiser(m.store().data(), rngs4.data(), ancestral.data(), 0);
+  EXPECT_NE(ancestral, out);
 }
 
 TEST(PolicyModel, GreedyCandidateIsTheFirstHighest) {

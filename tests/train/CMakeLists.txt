@@ -23,3 +23,7 @@ packtree_add_test(train_setting_definition_test SOURCES setting_definition_test.
 # Every committed models/*.h5 loads and evaluates exactly as it did before the schema changed.
 packtree_add_test(train_model_migration_test SOURCES model_migration_test.cc DEPS packtree::train
   LABELS train)
+
+# The diffusion proposer in the trainer: gate, determinism, resume, checkpoint, replay.
+packtree_add_test(train_diffusion_trainer_test SOURCES diffusion_trainer_test.cc
+  DEPS packtree::train LABELS train)

@@ -23,6 +23,7 @@
 #include "model/network_policy.h"
 #include "rollout/env_batch.h"
 #include "tests/model/checkpoint_v1.h"
+#include "tests/train/trainer_test_util.h"
 #include "train/config.h"
 
 namespace packtree::train {
@@ -32,49 +33,10 @@ using model::Checkpoint;
 using model::LoadCheckpoint;
 using model::LoadNetworkPolicy;
 
-TrainConfig TinyConfig() {
-  TrainConfig c;
-  c.setting = "pct-s1";
-  c.num_envs = 8;
-  c.horizon = 8;
-  c.epochs = 2;
-  c.minibatch = 16;
-  c.val_sequences = 8;
-  c.val_every = 2;
-  c.checkpoint_every = 2;
-  c.warm_updates = 2;
-  c.dim = 16;
-  c.embed_hidden = 16;
-  c.ff_hidden = 32;
-  c.value_hidden = 32;
-  c.steps = 8 * 8 * 6;  // 6 updates
-  c.threads = 2;
-  // The learning rate decays over updates 2..5, so the resume test covers the schedule.
-  c.lr_decay_begin = 8 * 8;
-  c.lr_decay_end = 8 * 8 * 5;
-  return c;
-}
-
-std::string Dir(const std::string& name) {
-  return ::testing::TempDir() + "/packtree_train_" + std::to_string(::getpid()) + "_" + name;
-}
-
-// The log without the wall-time columns (2 and 3).
-std::string LogWithoutTimes(const std::string& path) {
-  std::ifstream in(path);
-  std::string line, out;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string field;
-    int k = 0;
-    while (std::getline(ss, field, ',')) {
-      if (k != 2 && k != 3) out += field + ",";
-      ++k;
-    }
-    out += "\n";
-  }
-  return out;
-}
+using testing::Dir;
+using testing::LogWithoutTimes;
+using testing::RawBytes;
+using testing::TinyConfig;
 
 TEST(Trainer, SameSeedSameRun) {
   TrainOptions a, b;
@@ -220,10 +182,6 @@ TrainConfig MultiChunkConfig() {
   c.val_every = 1;
   c.lr_decay_begin = c.lr_decay_end = 0;
   return c;
-}
-
-std::string RawBytes(const std::vector<float>& v) {
-  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
 }
 
 // The house rule: the same seed and config give the same run with 1, 2 or N threads, bit for bit

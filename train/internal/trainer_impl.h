@@ -3,6 +3,8 @@
 //   trainer_rollout.cc rollouts into the replay buffer, GAE advantages, greedy validation
 //   trainer_update.cc  the PPO / A2C update: fixed gradient chunks and their fixed-order sum
 //   trainer_state.cc   checkpoints (save, resume) and the training log
+//   trainer_diffusion.cc the diffusion proposer: sampling, projection and admission of proposals
+//                      for a batch, and the denoiser's loss gradient
 #pragma once
 
 #include <oneapi/tbb/task_arena.h>
@@ -49,12 +51,25 @@ constexpr int32_t kGradChunk = 64;
 // the parameter initialisation.
 constexpr uint64_t kTrainerStream = 0x7a11;
 constexpr uint64_t kInitStream = 0x1417;
+// The denoiser's training noise: one generator per (run seed, update, epoch, transition).
+constexpr uint64_t kDiffusionNoiseStream = 0xd1ff;
+
+// Counts of one iteration's proposals (the log's proposal columns).
+struct ProposalCounts {
+  int64_t sampled = 0;    // samples drawn
+  int64_t feasible = 0;   // accepted by AdmitPlacement (admitted or already a scheme leaf)
+  int64_t novel = 0;      // admitted: feasible and not a scheme leaf
+  int64_t decisions = 0;  // decisions taken while proposals were candidates
+  int64_t picked = 0;     // of those, decisions that chose a proposal
+};
 
 struct FileCloser {
   void operator()(std::FILE* f) const { std::fclose(f); }
 };
 
 class Trainer {
+  struct Lane;
+
  public:
   Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o)
       : config_(c), setting_(s), options_(o), rng_(c.seed, kTrainerStream) {}
@@ -72,6 +87,13 @@ class Trainer {
   void ChunkGradient(int lane, int32_t chunk, const std::vector<int64_t>& batch, int32_t c0,
                      int32_t k, double bc_coef, const kernels::PpoConfig& ppo);
   StatusOr<double> Validate();
+  // Samples the denoiser on act_model_'s last Forward (over env's observation), projects every
+  // sample and offers it to env's slots (dry_run: tested only), counting into `counts`; the
+  // generator of slot b is seeded from (seed, its episode id, its item index).
+  Status Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts);
+  // The denoiser's loss gradient on minibatch positions idx[0..k) into `grads` (accumulate),
+  // scaled for a minibatch of `total`; returns the chunk's weighted loss sum.
+  double DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int32_t total, float* grads);
   Status SaveTo(const std::string& path);
   Status Resume(const std::string& path);
   // On a resume: keeps the rows of `path` up to the resumed update (a run stopped after its last
@@ -93,16 +115,31 @@ class Trainer {
   std::unique_ptr<PolicyModel> act_model_;
   // One lane per thread: a model (activations) and an observation buffer, each sized for one
   // chunk. A lane computes chunks one after another; the chunk, not the lane, owns the result.
-  struct Lane {
+  struct Lane {  // declared above
     std::unique_ptr<PolicyModel> model;
     model::BatchObservation obs;
     std::vector<float> lp, v, dlp, dv, old_lp, adv, ret, old_v;
     std::vector<int32_t> act;
+    // The denoiser's: the conditioning observation (scheme leaves only), targets and scratch.
+    model::BatchObservation cond_obs;
+    std::vector<float> x0, noise, xt, eps, deps, dhbar, zero_lp, zero_v;
+    std::vector<int32_t> t;
   };
   std::vector<Lane> lanes_;
   struct ChunkStats {
-    double pl = 0, vl = 0, ent = 0, kl = 0;
+    double pl = 0, vl = 0, ent = 0, kl = 0, dl = 0;
   };
+  // The diffusion proposer (null spec().denoiser: off).
+  bool proposer_ = false;
+  int64_t proposals_from_update_ = -1;  // the update after which proposals joined (-1: not yet)
+  bool proposals_open() const { return proposals_from_update_ >= 0; }
+  int32_t epoch_ = 0;  // the update's epoch (the denoiser's noise stream)
+  ProposalCounts proposal_counts_;
+  std::vector<float> samples_;
+  std::vector<Box3> proposal_boxes_;
+  std::vector<int32_t> proposal_offsets_;
+  std::vector<AdmitResult> admit_results_;
+  std::vector<Rng> proposal_rngs_;
   std::vector<std::vector<float>> chunk_grads_;  // (chunks per minibatch) x num_params
   std::vector<ChunkStats> chunk_stats_;
   std::unique_ptr<kernels::Adam<float>> adam_;
