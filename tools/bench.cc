@@ -5,6 +5,7 @@
 #include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -13,6 +14,7 @@
 
 #include "core/item_source.h"
 #include "core/random.h"
+#include "model/network_policy.h"
 #include "model/policy_model.h"
 #include "rollout/batch_policy.h"
 #include "rollout/env_batch.h"
@@ -237,6 +239,73 @@ int BenchPolicyInArena(const BenchPolicyOptions& o) {
   return 0;
 }
 
+struct BenchDecideOptions {
+  std::string setting = "pct-s1";
+  int32_t proposals = 0;  // diffusion_samples (0: no proposer)
+  int32_t sample_steps = 10;
+  int32_t width = 128;
+  int32_t episodes = 20;
+  bool json = false;
+};
+
+// Single decisions as `packtree eval` and a robot make them (model::NetworkPolicy::Decide on one
+// state, one core): the network with the training defaults and random parameters, optionally with
+// the diffusion proposer (first pass, DDIM sampling, projection, admission, second pass), over
+// whole episodes of generated sequences. Reports the latency distribution per decision.
+int BenchDecide(const BenchDecideOptions& o) {
+  model::ModelConfig config;
+  config.setting = o.setting;
+  config.diffusion_samples = o.proposals;
+  config.diffusion_sample_steps = o.sample_steps;
+  config.diffusion_width = o.width;
+  StatusOr<model::ModelSpec> spec = model::ModelSpec::FromConfig(config);
+  if (!spec.ok()) return Fail(spec.status());
+  StatusOr<Setting> s = config.ResolveSetting();
+  if (!s.ok()) return Fail(s.status());
+  model::PolicyModel probe(*spec, *s, 1, false);
+  auto params = std::make_shared<std::vector<float>>(probe.store().size());
+  Rng init(1);
+  probe.Init(init, params->data());
+  model::NetworkPolicy policy(*spec, *s, params, "bench", /*proposals=*/true);
+  using Clock = std::chrono::steady_clock;
+  std::vector<double> us;
+  Environment env(*s);
+  for (int32_t k = 0; k < o.episodes; ++k) {
+    StatusOr<ItemSequence> items = GenerateSequence(*s, 1, static_cast<uint64_t>(k));
+    if (!items.ok()) return Fail(items.status());
+    if (Status st = env.Reset(*items, TestEpisodeSeed(1, k)); !st.ok()) return Fail(st);
+    Rng rng(TestEpisodeSeed(1, k), 1);
+    while (!env.done()) {
+      const auto t0 = Clock::now();
+      const Decision d = policy.Decide(env, rng);
+      us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+      StatusOr<StepResult> r =
+          d.candidate >= 0 ? env.Step(d.candidate) : env.StepPlacement(d.placement);
+      if (!r.ok()) return Fail(r.status());
+    }
+  }
+  std::sort(us.begin(), us.end());
+  const auto pct = [&](double q) {
+    return us[std::min(us.size() - 1, static_cast<size_t>(q * (us.size() - 1) + 0.5))];
+  };
+  double mean = 0;
+  for (double v : us) mean += v;
+  mean /= static_cast<double>(us.size());
+  if (o.json) {
+    nlohmann::json j = {
+        {"setting", s->name}, {"proposals", o.proposals}, {"sample_steps", o.sample_steps},
+        {"width", o.width},   {"decisions", us.size()},   {"mean_us", mean},
+        {"p50_us", pct(0.5)}, {"p99_us", pct(0.99)},      {"max_us", us.back()}};
+    std::printf("%s\n", j.dump().c_str());
+  } else {
+    std::printf("%-8s %9s %6s %6s %10s %9s %9s %9s\n", "setting", "proposals", "ddim", "width",
+                "decisions", "mean_us", "p50_us", "p99_us");
+    std::printf("%-8s %9d %6d %6d %10zu %9.1f %9.1f %9.1f\n", s->name.c_str(), o.proposals,
+                o.sample_steps, o.width, us.size(), mean, pct(0.5), pct(0.99));
+  }
+  return 0;
+}
+
 // The benchmark bodies run inside a task_arena of the requested threads, as the trainer does,
 // not under a process-wide global_control.
 int RunBenchEnv(const BenchEnvOptions& o) {
@@ -286,6 +355,26 @@ void AddBenchCommand(CLI::App& app, std::function<int()>& run) {
   pol->add_flag("--json", p->json,
                 "One JSON object (decisions_per_s, or samples_per_s with --backward)");
   pol->callback([p, &run] { run = [p] { return RunBenchPolicy(*p); }; });
+
+  auto* dec = bench->add_subcommand(
+      "decide",
+      "Latency of single greedy decisions (one state, one core), optionally with the "
+      "diffusion proposer");
+  auto d = std::make_shared<BenchDecideOptions>();
+  dec->add_option("--setting", d->setting, "Named setting")->default_val("pct-s1");
+  dec->add_option("--proposals", d->proposals, "diffusion_samples (0: no proposer)")
+      ->default_val(0);
+  dec->add_option("--sample-steps", d->sample_steps, "DDIM steps (0: ancestral, all T)")
+      ->default_val(10);
+  dec->add_option("--width", d->width, "diffusion_width")->default_val(128);
+  dec->add_option("--episodes", d->episodes, "Generated episodes played")->default_val(20);
+  dec->add_flag("--json", d->json, "One JSON object");
+  dec->callback([d, &run] {
+    run = [d] {
+      tbb::task_arena arena(1);
+      return arena.execute([&] { return BenchDecide(*d); });
+    };
+  });
 }
 
 }  // namespace packtree::cli
