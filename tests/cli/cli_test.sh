@@ -157,6 +157,17 @@ else
   echo "FAIL: Ctrl-C on train -> rc=$rc, stdout: $(cat "$tmp/sigint.out"), stderr: $(cat "$tmp/sigint.err")"
 fi
 
+# The diffusion proposer from the command line: a short training, its checkpoint evaluated with its
+# proposals, the decision benchmark, and a bad key named.
+expect_ok train --setting pct-s1 --set diffusion_samples=4 --set diffusion_steps=20 \
+  --set diffusion_sample_steps=4 --set diffusion_join=0 --set warm_updates=1 --set num_envs=8 \
+  --set horizon=8 --set minibatch=32 --set dim=16 --set val_sequences=8 --set val_every=2 \
+  --steps 256 --test-count 0 --out "$tmp/diffusion"
+expect_ok eval --setting pct-s1 --policy "$tmp/diffusion/checkpoint_last.h5" --count 5 --json
+expect_ok bench decide --setting pct-s1 --proposals 4 --episodes 1 --json
+expect_fail "diffusion_target" train --setting pct-s1 --set diffusion_samples=4 \
+  --set diffusion_target=best --steps 64 --out "$tmp/never_diffusion"
+
 if [ -f "$src/../shared/data/zhao2021/cut2.csv" ]; then
   expect_ok eval --setting zhao-cut2 --sequences "$src/../shared/data/zhao2021/cut2.csv" --first 1 --count 50
 fi
