@@ -26,6 +26,9 @@ cmake_dependent_option(PACKTREE_BUILD_TRAIN "Build train/ (needs rollout, HDF5, 
 cmake_dependent_option(PACKTREE_BUILD_TOOLS "Build the packtree command line (needs train, CLI11)"
                        ON "PACKTREE_BUILD_TRAIN" OFF)
 option(PACKTREE_BUILD_DEPLOY "Build deploy/ (a placeholder interface target today)" ON)
+# The physics verifier (physics/, docs/physics.md) needs Bullet: AUTO builds it when Bullet is found.
+set(PACKTREE_BUILD_PHYSICS AUTO CACHE STRING "Build physics/ (the Bullet verifier): AUTO, ON or OFF")
+set_property(CACHE PACKTREE_BUILD_PHYSICS PROPERTY STRINGS AUTO ON OFF)
 option(PACKTREE_BUILD_PYTHON "Build the Python module (python/; not there yet)" OFF)
 # OpenCV draws the PNGs: training curves (train/plot.cc) and `packtree render` (tools/render.cc).
 # Without it the trainer skips the curve PNG with a message (the CSV log is still written) and
@@ -88,6 +91,9 @@ if(PACKTREE_BUILD_TRAIN)
 endif()
 if(PACKTREE_BUILD_DEPLOY)
   add_subdirectory(deploy)
+endif()
+if(NOT PACKTREE_BUILD_PHYSICS STREQUAL "OFF")
+  add_subdirectory(physics)
 endif()
 if(PACKTREE_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -2,7 +2,7 @@ find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 add_executable(packtree packtree_main.cc eval.cc policies.cc bench.cc train_command.cc
-                        render_command.cc replay_command.cc)
+                        render_command.cc replay_command.cc physics_command.cc)
 target_link_libraries(packtree PRIVATE packtree::core packtree::rollout packtree::train TBB::tbb CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_include_directories(packtree PRIVATE ${PROJECT_SOURCE_DIR})
 # The packing renderer (render.cc: `packtree render`, `packtree replay render`) needs OpenCV;
@@ -12,4 +12,10 @@ if(PACKTREE_WITH_OPENCV)
   target_sources(packtree PRIVATE render.cc)
   target_compile_definitions(packtree PRIVATE PACKTREE_HAVE_OPENCV=1)
   target_link_libraries(packtree PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
+endif()
+# `packtree physics` needs the physics verifier (physics/, Bullet); without it the command fails
+# with a message.
+if(TARGET packtree_physics)
+  target_compile_definitions(packtree PRIVATE PACKTREE_HAVE_PHYSICS=1)
+  target_link_libraries(packtree PRIVATE packtree::physics)
 endif()

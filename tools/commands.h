@@ -37,5 +37,7 @@ void AddReplayCommand(CLI::App&, std::function<int()>&);
 void AddTrainCommand(CLI::App& app, std::function<int()>& run);
 void AddPlotCommand(CLI::App& app, std::function<int()>& run);
 void AddRenderCommand(CLI::App& app, std::function<int()>& run);
+// `packtree physics` (tools/physics_command.cc; fails with a message without physics/).
+void AddPhysicsCommand(CLI::App& app, std::function<int()>& run);
 
 }  // namespace packtree::cli

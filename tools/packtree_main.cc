@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
   packtree::cli::AddBenchCommand(app, run);
   packtree::cli::AddReplayCommand(app, run);
   packtree::cli::AddRenderCommand(app, run);
+  packtree::cli::AddPhysicsCommand(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

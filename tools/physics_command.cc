@@ -1,0 +1,310 @@
+// `packtree physics`: do the packed stacks of a placements CSV stand under gravity (Bullet)?
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "core/formats.h"
+#include "core/item_source.h"
+#include "tools/cli_common.h"
+#include "tools/commands.h"
+#ifdef PACKTREE_HAVE_PHYSICS  // physics/ was built (Bullet found; tools/CMakeLists.txt)
+#include "physics/verifier.h"
+#endif
+
+namespace packtree::cli {
+
+namespace {
+
+struct PhysicsCommandOptions {
+  std::string placements, setting, sequences;
+  std::vector<std::string> overrides;
+  uint64_t seed = 1;
+  int64_t count = -1;
+  bool json = false, summary_only = false;
+  // The verifier's options, copied into physics::PhysicsOptions (defaults there, docs/physics.md).
+  double container = 1.0, friction = 0.5, restitution = 0.0, release_height = 0.01;
+  double clearance = 0.002, time_step = 1.0 / 240.0, tolerance = 0.02, tolerance_deg = 5.0;
+  double mass_density = 200.0;
+  int solver_iterations = 50;
+};
+
+#ifdef PACKTREE_HAVE_PHYSICS
+std::array<int32_t, 3> Sorted(int32_t a, int32_t b, int32_t c) {
+  std::array<int32_t, 3> s{a, b, c};
+  std::sort(s.begin(), s.end());
+  return s;
+}
+
+// Each item's density, per sequence of `file`: from a sequence file (--sequences), regenerated
+// from the setting and --seed when the setting draws densities (as `packtree eval` generated
+// them), or the setting's constant. The items must match the placed sizes (any orientation).
+StatusOr<std::vector<std::vector<float>>> Densities(const PhysicsCommandOptions& o,
+                                                    const Setting& setting,
+                                                    const PlacementFile& file, int64_t n,
+                                                    std::string* source) {
+  std::vector<std::vector<float>> out(n);
+  SequenceFile seqs;
+  std::map<int64_t, size_t> by_id;
+  if (!o.sequences.empty()) {
+    StatusOr<SequenceFile> f = ReadSequenceCsv(o.sequences);
+    if (!f.ok()) return f.status();
+    seqs = std::move(f).value();
+    for (size_t k = 0; k < seqs.ids.size(); ++k) by_id[seqs.ids[k]] = k;
+    *source = seqs.has_density ? "the density column of " + o.sequences
+                               : o.sequences + " (no density column: density 1)";
+  } else if (setting.items.density_kind == DensityKind::kUniform01) {
+    *source = "the sequences of " + setting.name + " generated with seed " +
+              std::to_string(o.seed) + " (as packtree eval without --sequences)";
+  } else {
+    for (int64_t k = 0; k < n; ++k) out[k].assign(file.placements[k].size(), setting.items.density);
+    char value[32];
+    std::snprintf(value, sizeof value, "%g", setting.items.density);
+    *source = setting.name + "'s constant density " + value;
+    return out;
+  }
+  for (int64_t k = 0; k < n; ++k) {
+    const int64_t id = file.ids[k];
+    ItemSequence generated;
+    const ItemSequence* items = nullptr;
+    if (!o.sequences.empty()) {
+      auto it = by_id.find(id);
+      if (it == by_id.end())
+        return NotFound(o.sequences + ": no sequence with seq = " + std::to_string(id) + " (of " +
+                        o.placements + ")");
+      items = &seqs.sequences[it->second];
+    } else {
+      if (id < 0)
+        return InvalidArgument(o.placements + ": seq " + std::to_string(id) +
+                               " is not a generated sequence index; pass --sequences");
+      StatusOr<ItemSequence> g = GenerateSequence(setting, o.seed, static_cast<uint64_t>(id));
+      if (!g.ok()) return g.status();
+      generated = std::move(g).value();
+      items = &generated;
+    }
+    const std::vector<Box3>& boxes = file.placements[k];
+    if (boxes.size() > items->size())
+      return InvalidArgument(o.placements + ": seq " + std::to_string(id) + " places " +
+                             std::to_string(boxes.size()) + " items, its sequence has " +
+                             std::to_string(items->size()));
+    for (size_t i = 0; i < boxes.size(); ++i) {
+      const Size3& s = (*items)[i].size;
+      if (Sorted(boxes[i].l, boxes[i].w, boxes[i].h) != Sorted(s.l, s.w, s.h))
+        return InvalidArgument(o.placements + ": seq " + std::to_string(id) + " idx " +
+                               std::to_string(i) + " is not the item of " +
+                               (o.sequences.empty()
+                                    ? "the sequence generated with --seed " + std::to_string(o.seed)
+                                    : o.sequences) +
+                               " (pass the --sequences or --seed the placements were made from)");
+      out[k].push_back((*items)[i].density);
+    }
+  }
+  return out;
+}
+
+nlohmann::json EpisodeJson(int64_t id, const physics::EpisodeOutcome& e, bool boxes) {
+  nlohmann::json j = {{"seq", id},
+                      {"items", e.boxes.size()},
+                      {"stands", e.stands},
+                      {"first_moved", e.first_moved},
+                      {"moved_during", e.moved_during},
+                      {"moved", e.moved_count},
+                      {"worst_displacement_m", e.worst_displacement_m},
+                      {"worst_rotation_deg", e.worst_rotation_deg},
+                      {"steps", e.steps}};
+  if (boxes) {
+    nlohmann::json arr = nlohmann::json::array();
+    for (const physics::BoxOutcome& b : e.boxes)
+      arr.push_back({{"settled_displacement_m", b.settled_displacement_m},
+                     {"settled_rotation_deg", b.settled_rotation_deg},
+                     {"final_displacement_m", b.final_displacement_m},
+                     {"final_rotation_deg", b.final_rotation_deg},
+                     {"settled", b.settled},
+                     {"moved", b.moved},
+                     {"final_centre", {b.final_pose.cx, b.final_pose.cy, b.final_pose.cz}},
+                     {"final_quaternion",
+                      {b.final_pose.qx, b.final_pose.qy, b.final_pose.qz, b.final_pose.qw}}});
+    j["boxes"] = std::move(arr);
+  }
+  return j;
+}
+#endif
+
+int RunPhysics(const PhysicsCommandOptions& o) {
+#ifndef PACKTREE_HAVE_PHYSICS
+  return Fail(FailedPrecondition(
+      "physics: this build has no physics verifier (Bullet was not found: install "
+      "libbullet-dev and configure with -DPACKTREE_BUILD_PHYSICS=ON)"));
+#else
+  StatusOr<Setting> setting = ResolveSetting(o.setting, o.overrides);
+  if (!setting.ok()) return Fail(setting.status());
+  physics::PhysicsOptions po;
+  po.container_m = o.container;
+  po.friction = o.friction;
+  po.restitution = o.restitution;
+  po.release_height_m = o.release_height;
+  po.lateral_clearance_m = o.clearance;
+  po.time_step_s = o.time_step;
+  po.solver_iterations = o.solver_iterations;
+  po.tolerance_m = o.tolerance;
+  po.tolerance_deg = o.tolerance_deg;
+  po.mass_density_kg_m3 = o.mass_density;
+  if (Status st = physics::ValidateOptions(po); !st.ok()) return Fail(st);
+
+  StatusOr<PlacementFile> file = ReadPlacementsCsv(o.placements);
+  if (!file.ok()) return Fail(file.status());
+  const int64_t total = static_cast<int64_t>(file->ids.size());
+  const int64_t n = o.count < 0 ? total : std::min(o.count, total);
+  for (int64_t k = 0; k < n; ++k) {
+    const std::vector<Box3>& boxes = file->placements[k];
+    for (size_t i = 0; i < boxes.size(); ++i)
+      if (!InsideBin(boxes[i], setting->bin))
+        return Fail(InvalidArgument(
+            o.placements + ": seq " + std::to_string(file->ids[k]) + " idx " + std::to_string(i) +
+            " lies outside the bin of setting '" + setting->name + "' (pass --setting)"));
+  }
+  std::string density_source;
+  StatusOr<std::vector<std::vector<float>>> densities =
+      Densities(o, *setting, *file, n, &density_source);
+  if (!densities.ok()) return Fail(densities.status());
+
+  std::vector<physics::EpisodeOutcome> results(n);
+  Progress progress("physics " + setting->name, n);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t k = 0; k < n; ++k) {
+    StatusOr<physics::EpisodeOutcome> r =
+        physics::SimulateEpisode(setting->bin, file->placements[k], (*densities)[k], po);
+    if (!r.ok())
+      return Fail(Status(r.status().code(), o.placements + ": seq " + std::to_string(file->ids[k]) +
+                                                ": " + r.status().message()));
+    results[k] = std::move(r).value();
+    progress.Update(k + 1);
+  }
+  progress.Finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  int64_t standing = 0, boxes = 0, moved = 0;
+  double worst = 0, worst_rot = 0;
+  for (const auto& r : results) {
+    standing += r.stands;
+    boxes += static_cast<int64_t>(r.boxes.size());
+    moved += r.moved_count;
+    worst = std::max(worst, r.worst_displacement_m);
+    worst_rot = std::max(worst_rot, r.worst_rotation_deg);
+  }
+  const double stand_share = n > 0 ? static_cast<double>(standing) / n : 0.0;
+  const double moved_share = boxes > 0 ? static_cast<double>(moved) / boxes : 0.0;
+  if (o.json) {
+    nlohmann::json episodes = nlohmann::json::array();
+    if (!o.summary_only)
+      for (int64_t k = 0; k < n; ++k)
+        episodes.push_back(EpisodeJson(file->ids[k], results[k], true));
+    nlohmann::json j = {{"placements", o.placements},
+                        {"setting", setting->name},
+                        {"stability", ToString(setting->stability)},
+                        {"densities", density_source},
+                        {"options",
+                         {{"container_m", po.container_m},
+                          {"friction", po.friction},
+                          {"restitution", po.restitution},
+                          {"release_height_m", po.release_height_m},
+                          {"lateral_clearance_m", po.lateral_clearance_m},
+                          {"time_step_s", po.time_step_s},
+                          {"solver_iterations", po.solver_iterations},
+                          {"tolerance_m", po.tolerance_m},
+                          {"tolerance_deg", po.tolerance_deg},
+                          {"mass_density_kg_m3", po.mass_density_kg_m3}}},
+                        {"summary",
+                         {{"episodes", n},
+                          {"standing", standing},
+                          {"standing_share", stand_share},
+                          {"boxes", boxes},
+                          {"moved_boxes", moved},
+                          {"moved_share", moved_share},
+                          {"worst_displacement_m", worst},
+                          {"worst_rotation_deg", worst_rot},
+                          {"wall_seconds", wall}}},
+                        {"episodes", std::move(episodes)}};
+    std::printf("%s\n", j.dump().c_str());
+    return 0;
+  }
+  if (!o.summary_only) {
+    std::printf("%8s %6s %6s %11s %12s %6s %10s %9s\n", "seq", "items", "stands", "first_moved",
+                "moved_during", "moved", "worst_m", "worst_deg");
+    for (int64_t k = 0; k < n; ++k) {
+      const physics::EpisodeOutcome& r = results[k];
+      std::printf("%8lld %6zu %6s %11d %12d %6d %10.4f %9.2f\n",
+                  static_cast<long long>(file->ids[k]), r.boxes.size(), r.stands ? "yes" : "no",
+                  r.first_moved, r.moved_during, r.moved_count, r.worst_displacement_m,
+                  r.worst_rotation_deg);
+    }
+  }
+  std::printf(
+      "%s: %lld episodes, %.2f%% stand (%lld); %lld boxes, %.2f%% moved (%lld); worst "
+      "displacement %.4f m, worst rotation %.2f deg\n",
+      setting->name.c_str(), static_cast<long long>(n), 100.0 * stand_share,
+      static_cast<long long>(standing), static_cast<long long>(boxes), 100.0 * moved_share,
+      static_cast<long long>(moved), worst, worst_rot);
+  std::printf(
+      "(stability %s; friction %g, release %g m, container %g m, time step %g s, %d "
+      "solver iterations, tolerance %g m / %g deg; densities: %s; %.2f s wall)\n",
+      ToString(setting->stability), po.friction, po.release_height_m, po.container_m,
+      po.time_step_s, po.solver_iterations, po.tolerance_m, po.tolerance_deg,
+      density_source.c_str(), wall);
+  return 0;
+#endif
+}
+
+}  // namespace
+
+void AddPhysicsCommand(CLI::App& app, std::function<int()>& run) {
+  auto* cmd = app.add_subcommand(
+      "physics",
+      "Check in a Bullet simulation whether the packed stacks of a placements CSV stand");
+  auto opt = std::make_shared<PhysicsCommandOptions>();
+  cmd->add_option("placements", opt->placements, "Placements CSV (seq,idx,x,y,z,l,w,h)")
+      ->required();
+  cmd->add_option("--setting", opt->setting, "Named setting the placements were packed in")
+      ->required();
+  cmd->add_option("--set", opt->overrides, "Setting override key=value (repeatable)");
+  cmd->add_option("--sequences", opt->sequences,
+                  "Sequence CSV the placements were packed from (its density column gives the "
+                  "masses; default: the setting's densities)");
+  cmd->add_option("--seed", opt->seed,
+                  "Seed of the generated sequences (settings that draw densities, e.g. pct-s3)")
+      ->default_val(1);
+  cmd->add_option("--count", opt->count, "Verify only the first COUNT episodes (default: all)")
+      ->default_val(-1);
+  cmd->add_option("--friction", opt->friction, "Coulomb friction of every contact")
+      ->default_val(0.5);
+  cmd->add_option("--restitution", opt->restitution, "Restitution of every contact")
+      ->default_val(0.0);
+  cmd->add_option("--release-height", opt->release_height,
+                  "Height above its planned place each box is released from (m)")
+      ->default_val(0.01);
+  cmd->add_option("--container", opt->container, "Real length of the bin's longest side (m)")
+      ->default_val(1.0);
+  cmd->add_option("--clearance", opt->clearance,
+                  "Each box is simulated this much narrower in length and width (m)")
+      ->default_val(0.002);
+  cmd->add_option("--time-step", opt->time_step, "Fixed simulation time step (s)")
+      ->default_val(1.0 / 240.0);
+  cmd->add_option("--solver-iterations", opt->solver_iterations, "Constraint solver iterations")
+      ->default_val(50);
+  cmd->add_option("--tolerance", opt->tolerance,
+                  "A box moved when its centre left its plan by more than this (m)")
+      ->default_val(0.02);
+  cmd->add_option("--tolerance-deg", opt->tolerance_deg, "... or it turned more than this (deg)")
+      ->default_val(5.0);
+  cmd->add_option("--mass-density", opt->mass_density,
+                  "Mass per cubic metre of an item of density 1 (kg/m^3)")
+      ->default_val(200.0);
+  cmd->add_flag("--json", opt->json, "Print one JSON object (every episode and box) instead");
+  cmd->add_flag("--summary-only", opt->summary_only, "Print only the summary (no episode rows)");
+  cmd->callback([opt, &run] { run = [opt] { return RunPhysics(*opt); }; });
+}
+
+}  // namespace packtree::cli
