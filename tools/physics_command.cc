@@ -14,14 +14,20 @@
 #ifdef PACKTREE_HAVE_PHYSICS  // physics/ was built (Bullet found; tools/CMakeLists.txt)
 #include "physics/verifier.h"
 #endif
+#if defined(PACKTREE_HAVE_PHYSICS) && defined(PACKTREE_HAVE_OPENCV)
+#include <opencv2/imgcodecs.hpp>
+
+#include "tools/render.h"
+#endif
 
 namespace packtree::cli {
 
 namespace {
 
 struct PhysicsCommandOptions {
-  std::string placements, setting, sequences;
+  std::string placements, setting, sequences, render;
   std::vector<std::string> overrides;
+  std::vector<int64_t> render_seqs;
   uint64_t seed = 1;
   int64_t count = -1;
   bool json = false, summary_only = false;
@@ -131,6 +137,57 @@ nlohmann::json EpisodeJson(int64_t id, const physics::EpisodeOutcome& e, bool bo
   }
   return j;
 }
+
+// --render: for each --seq, the planned packing next to its settled state, one row per episode.
+Status RenderSettled(const PhysicsCommandOptions& o, const Setting& setting,
+                     const PlacementFile& file,
+                     const std::vector<physics::EpisodeOutcome>& results) {
+#ifndef PACKTREE_HAVE_OPENCV
+  return FailedPrecondition("physics: " + o.render +
+                            " not written, this build has no OpenCV (PACKTREE_WITH_OPENCV=OFF)");
+#else
+  std::vector<cv::Mat> rows;
+  for (int64_t seq : o.render_seqs) {
+    const auto it = std::find(file.ids.begin(), file.ids.begin() + results.size(), seq);
+    if (it == file.ids.begin() + results.size())
+      return NotFound(o.placements + ": no verified sequence with seq = " + std::to_string(seq));
+    const size_t k = it - file.ids.begin();
+    const std::vector<Box3>& boxes = file.placements[k];
+    const physics::EpisodeOutcome& r = results[k];
+    std::vector<render::PosedBox> posed;
+    for (size_t i = 0; i < boxes.size(); ++i) {
+      const physics::BoxPose& p = r.boxes[i].final_pose;
+      posed.push_back(
+          {p.cx, p.cy, p.cz, p.qx, p.qy, p.qz, p.qw, boxes[i].size(), r.boxes[i].moved});
+    }
+    char caption[160];
+    std::snprintf(caption, sizeof caption, "seq %lld settled: %s, first moved %d (at %d)",
+                  static_cast<long long>(seq), r.stands ? "stands" : "falls", r.first_moved,
+                  r.moved_during);
+    rows.push_back(render::RenderSheet(
+        {render::RenderEpisode(setting.bin, boxes,
+                               render::EpisodeCaption(seq, setting.bin, boxes) + " planned"),
+         render::RenderPosed(setting.bin, posed, caption)}));
+  }
+  cv::Mat sheet;
+  cv::vconcat(rows, sheet);
+  const std::string ext = o.render.size() > 4 ? o.render.substr(o.render.rfind('.')) : ".png";
+  const std::string tmp = o.render + ".tmp" + ext;
+  bool ok = false;
+  try {
+    ok = cv::imwrite(tmp, sheet);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok || std::rename(tmp.c_str(), o.render.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return IoError("cannot write image " + o.render);
+  }
+  std::fprintf(stderr, "wrote %s (%zu episode%s, planned | settled)\n", o.render.c_str(),
+               rows.size(), rows.size() == 1 ? "" : "s");
+  return Status::Ok();
+#endif
+}
 #endif
 
 int RunPhysics(const PhysicsCommandOptions& o) {
@@ -185,6 +242,10 @@ int RunPhysics(const PhysicsCommandOptions& o) {
   }
   progress.Finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!o.render.empty()) {
+    if (o.render_seqs.empty()) return Fail(InvalidArgument("--render needs at least one --seq"));
+    if (Status st = RenderSettled(o, *setting, *file, results); !st.ok()) return Fail(st);
+  }
 
   int64_t standing = 0, boxes = 0, moved = 0;
   double worst = 0, worst_rot = 0;
@@ -302,6 +363,9 @@ void AddPhysicsCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--mass-density", opt->mass_density,
                   "Mass per cubic metre of an item of density 1 (kg/m^3)")
       ->default_val(200.0);
+  cmd->add_option("--render", opt->render,
+                  "Draw the planned and the settled packing of each --seq into this PNG");
+  cmd->add_option("--seq", opt->render_seqs, "Sequence id to draw with --render (repeatable)");
   cmd->add_flag("--json", opt->json, "Print one JSON object (every episode and box) instead");
   cmd->add_flag("--summary-only", opt->summary_only, "Print only the summary (no episode rows)");
   cmd->callback([opt, &run] { run = [opt] { return RunPhysics(*opt); }; });

@@ -198,6 +198,84 @@ cv::Mat RenderEpisode(const Size3& bin, const std::vector<Box3>& placements,
   return img;
 }
 
+cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
+                    const std::string& caption) {
+  cv::Mat img(kPanelHeight, kPanelWidth, CV_8UC3, S(kBackground));
+  const PanelLayout lay(bin);
+  const double L = bin.l, W = bin.w, H = bin.h;
+  const cv::Scalar wall(170, 170, 170);
+  {
+    const double floor[4][3] = {{0, 0, 0}, {L, 0, 0}, {L, W, 0}, {0, W, 0}};
+    FillPoly(img, lay, floor, kFloorColor);
+  }
+  Line(img, lay, 0, 0, 0, 0, 0, H, wall);
+  Line(img, lay, L, 0, 0, L, 0, H, wall);
+  Line(img, lay, 0, W, 0, 0, W, H, wall);
+  Line(img, lay, 0, 0, H, L, 0, H, wall);
+  Line(img, lay, 0, 0, H, 0, W, H, wall);
+  const int32_t n = static_cast<int32_t>(boxes.size());
+  std::vector<int> order(n);
+  for (int i = 0; i < n; ++i) order[i] = i;
+  // The viewer looks from +x, +y, +z: the smaller x + y + z of the centre, the farther.
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return boxes[a].cx + boxes[a].cy + boxes[a].cz < boxes[b].cx + boxes[b].cy + boxes[b].cz;
+  });
+  int moved = 0;
+  for (int i : order) {
+    const PosedBox& b = boxes[i];
+    moved += b.moved;
+    // Rotation matrix of the unit quaternion.
+    const double x = b.qx, y = b.qy, z = b.qz, w = b.qw;
+    const double r[3][3] = {{1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)},
+                            {2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)},
+                            {2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)}};
+    const double half[3] = {b.size.l / 2.0, b.size.w / 2.0, b.size.h / 2.0};
+    auto corner = [&](int sx, int sy, int sz, double* out) {
+      const double local[3] = {sx * half[0], sy * half[1], sz * half[2]};
+      const double centre[3] = {b.cx, b.cy, b.cz};
+      for (int k = 0; k < 3; ++k)
+        out[k] = centre[k] + r[k][0] * local[0] + r[k][1] * local[1] + r[k][2] * local[2];
+    };
+    const cv::Vec3b c = b.moved ? cv::Vec3b(40, 40, 220) : ArrivalColor(i, n);
+    // The six faces: axis, sign; a face is visible when its normal points toward the viewer.
+    for (int axis = 0; axis < 3; ++axis) {
+      for (int sign : {-1, 1}) {
+        const double facing = sign * (r[0][axis] + r[1][axis] + r[2][axis]);
+        if (facing <= 0) continue;
+        const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+        const int su[4] = {-1, 1, 1, -1}, sv[4] = {-1, -1, 1, 1};
+        double p[4][3];
+        for (int k = 0; k < 4; ++k) {
+          int s3[3];
+          s3[axis] = sign;
+          s3[u] = su[k];
+          s3[v] = sv[k];
+          corner(s3[0], s3[1], s3[2], p[k]);
+        }
+        const double shade = axis == 2 ? 1.0 : axis == 0 ? 0.8 : 0.62;
+        FillPoly(img, lay, p, Shade(c, shade));
+      }
+    }
+  }
+  Line(img, lay, L, W, 0, L, W, H, wall);
+  Line(img, lay, L, 0, H, L, W, H, wall);
+  Line(img, lay, 0, W, H, L, W, H, wall);
+  char line[96];
+  std::snprintf(line, sizeof line, "moved: %d of %d (red)", moved, n);
+  cv::putText(img, line, cv::Point(kTopLeft, kTopTop - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+              cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+  int row = 0;
+  for (int i = 0; i < n && row < 12; ++i) {
+    if (!boxes[i].moved) continue;
+    std::snprintf(line, sizeof line, "idx %d", i);
+    cv::putText(img, line, cv::Point(kTopLeft, kTopTop + 14 + 20 * row++), cv::FONT_HERSHEY_SIMPLEX,
+                0.5, cv::Scalar(40, 40, 220), 1, cv::LINE_AA);
+  }
+  cv::putText(img, caption, cv::Point(12, kPanelHeight - 14), cv::FONT_HERSHEY_SIMPLEX, 0.6,
+              cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
+  return img;
+}
+
 cv::Mat RenderSheet(const std::vector<cv::Mat>& panels) {
   if (panels.empty()) return cv::Mat(kPanelHeight, kPanelWidth, CV_8UC3, S(kBackground));
   cv::Mat sheet;

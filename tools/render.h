@@ -48,6 +48,20 @@ inline const cv::Vec3b kFloorColor{235, 235, 235};  // isometric floor of the bi
 // One panel (kPanelWidth x kPanelHeight, CV_8UC3). Placements must lie in the bin.
 cv::Mat RenderEpisode(const Size3& bin, const std::vector<Box3>& placements,
                       const std::string& caption);
+// A box in any pose (the physics verifier's settled state, physics/verifier.h): centre and unit
+// quaternion in bin units, its size as placed; `moved` boxes are drawn red.
+struct PosedBox {
+  double cx = 0, cy = 0, cz = 0;
+  double qx = 0, qy = 0, qz = 0, qw = 1;
+  Size3 size;
+  bool moved = false;
+};
+// One panel like RenderEpisode's isometric view, of boxes in their poses (painted far to near by
+// their centres, which is exact for the resting boxes and close for tumbled ones); the right part
+// lists the moved boxes.
+cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
+                    const std::string& caption);
+
 // Panels side by side ((kPanelWidth * n) x kPanelHeight).
 cv::Mat RenderSheet(const std::vector<cv::Mat>& panels);
 

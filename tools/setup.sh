@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake git pkg-config
           libeigen3-dev libtbb-dev libhdf5-dev libopencv-dev
-          libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
+          libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libbullet-dev
           clang libclang-rt-14-dev)
 missing=()
 for p in "${PACKAGES[@]}"; do

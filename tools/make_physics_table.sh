@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Regenerates the physics table of docs/physics.md: for every setting, policy and stability rule,
+# `packtree eval` packs COUNT generated test sequences (seed 1) with the rule (--set stability=),
+# and `packtree physics` verifies the placements in Bullet (default options).
+# Usage: tools/make_physics_table.sh [BUILD_DIR] [COUNT] [OUT_DIR]
+#   RULES="none zhao-area ..." and SETTINGS="pct-s1 ..." (environment) choose the rows;
+#   JOBS (default 2) cells run side by side, each niced and single-threaded.
+# Writes OUT_DIR/<setting>__<policy>__<rule>.{csv,eval.json,physics.json} and prints the
+# markdown table (also OUT_DIR/table.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-build}
+count=${2:-100}
+out=${3:-$build/physics_table}
+bin=$build/tools/packtree
+rules=${RULES:-none zhao-area pct-massflow com-hull}
+settings=${SETTINGS:-pct-s1 pct-s3 seed-e1 zhao-cut2}
+jobs=${JOBS:-2}
+mkdir -p "$out"
+
+# The committed policy of each setting (seed-e1 has none: seed-c1's, trained on integer sides
+# in [10, 50], a superset of seed-e1's {10, 20, ..., 50}).
+model_for() {
+  case $1 in
+    pct-s1) echo models/pct-s1.h5 ;;
+    pct-s3) echo models/pct-s3.h5 ;;
+    seed-e1) echo models/seed-c1.h5 ;;
+    zhao-cut2) echo models/zhao-cut2.h5 ;;
+  esac
+}
+
+cells=()
+for s in $settings; do
+  for p in heuristic:onlinebph "$(model_for "$s")"; do
+    for r in $rules; do cells+=("$s $p $r"); done
+  done
+done
+
+run_cell() {  # run_cell SETTING POLICY RULE
+  local s=$1 p=$2 r=$3
+  local tag="${s}__$(basename "${p#heuristic:}" .h5)__${r}"
+  [ -s "$out/$tag.physics.json" ] && return 0  # done before (delete OUT_DIR to rerun)
+  nice -n 10 "$bin" eval --setting "$s" --policy "$p" --set "stability=$r" --count "$count" \
+    --seed 1 --threads 1 --dump "$out/$tag.csv" --json >"$out/$tag.eval.json" 2>/dev/null
+  nice -n 10 "$bin" physics "$out/$tag.csv" --setting "$s" --set "stability=$r" --seed 1 \
+    --json >"$out/$tag.physics.json.tmp" 2>/dev/null
+  mv "$out/$tag.physics.json.tmp" "$out/$tag.physics.json"
+  echo "done $tag" >&2
+}
+export -f run_cell
+export out bin count
+printf '%s\n' "${cells[@]}" | xargs -P "$jobs" -L 1 bash -c 'run_cell $0 $1 $2'
+
+python3 tools/physics_table.py "$out" $settings -- $rules | tee "$out/table.md"
