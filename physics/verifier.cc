@@ -50,10 +50,34 @@ class World {
     info.m_friction = static_cast<btScalar>(friction);
     info.m_restitution = static_cast<btScalar>(restitution);
     auto body = std::make_unique<btRigidBody>(info);
-    world_.addRigidBody(body.get());
     shapes_.push_back(std::move(shape));
     bodies_.push_back(std::move(body));
-    return bodies_.back().get();
+    btRigidBody* added = bodies_.back().get();
+    world_.addRigidBody(added);
+    return added;
+  }
+
+  // The deepest overlap (metres, >= 0) a box of these half extents at `centre` would have with
+  // the bodies in the world (none: 0), before it is added.
+  double OverlapDepth(const btVector3& half, const btVector3& centre, double margin) {
+    btBoxShape shape(half);
+    shape.setMargin(static_cast<btScalar>(margin));
+    btCollisionObject probe;
+    probe.setCollisionShape(&shape);
+    btTransform tr;
+    tr.setIdentity();
+    tr.setOrigin(centre);
+    probe.setWorldTransform(tr);
+    struct Deepest : btCollisionWorld::ContactResultCallback {
+      double depth = 0;
+      btScalar addSingleResult(btManifoldPoint& cp, const btCollisionObjectWrapper*, int, int,
+                               const btCollisionObjectWrapper*, int, int) override {
+        depth = std::max(depth, -static_cast<double>(cp.getDistance()));
+        return 0;
+      }
+    } deepest;
+    world_.contactTest(&probe, deepest);
+    return deepest.depth;
   }
 
   // One fixed step (maxSubSteps = 0: exactly one internal step of `dt`, no interpolation).
@@ -85,6 +109,7 @@ SettleResult Settle(World& world, const std::vector<btRigidBody*>& boxes, const 
     ++r.steps;
     bool all_quiet = true;
     for (const btRigidBody* b : boxes) {
+      if (b == nullptr) continue;  // blocked
       if (b->getLinearVelocity().length() >= o.quiet_linear_m_s ||
           b->getAngularVelocity().length() >= o.quiet_angular_rad_s) {
         all_quiet = false;
@@ -129,6 +154,7 @@ Status ValidateOptions(const PhysicsOptions& o) {
   if (!non_negative(o.final_settle_s)) return OptionError("final_settle_s", ">= 0");
   if (!positive(o.tolerance_m)) return OptionError("tolerance_m", "> 0");
   if (!positive(o.tolerance_deg)) return OptionError("tolerance_deg", "> 0");
+  if (!positive(o.blocked_depth_m)) return OptionError("blocked_depth_m", "> 0");
   return Status::Ok();
 }
 
@@ -181,7 +207,18 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
 
   // Measures box j against its plan; marks it moved (and the episode's first move) when outside
   // tolerance. `during` is the idx of the release being settled (n: the final settling).
+  auto mark_moved = [&](size_t j, int during) {
+    BoxOutcome& box = out.boxes[j];
+    if (box.moved) return;
+    box.moved = true;
+    ++out.moved_count;
+    if (out.first_moved < 0) {
+      out.first_moved = static_cast<int>(j);
+      out.moved_during = during;
+    }
+  };
   auto measure = [&](size_t j, int during, double* displacement, double* rotation) {
+    if (bodies[j] == nullptr) return;  // blocked: never released, its numbers stay 0
     const btTransform& tr = bodies[j]->getWorldTransform();
     *displacement = static_cast<double>((tr.getOrigin() - planned[j]).length());
     const double w = std::min(1.0, std::fabs(static_cast<double>(tr.getRotation().getW())));
@@ -191,14 +228,7 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     box.max_rotation_deg = std::max(box.max_rotation_deg, *rotation);
     out.worst_displacement_m = std::max(out.worst_displacement_m, *displacement);
     out.worst_rotation_deg = std::max(out.worst_rotation_deg, *rotation);
-    if (!box.moved && (*displacement > o.tolerance_m || *rotation > o.tolerance_deg)) {
-      box.moved = true;
-      ++out.moved_count;
-      if (out.first_moved < 0) {
-        out.first_moved = static_cast<int>(j);
-        out.moved_during = during;
-      }
-    }
+    if (*displacement > o.tolerance_m || *rotation > o.tolerance_deg) mark_moved(j, during);
   };
 
   for (size_t i = 0; i < n; ++i) {
@@ -211,11 +241,20 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     const btVector3 half((lx - o.lateral_clearance_m) / 2, (wy - o.lateral_clearance_m) / 2,
                          hz / 2);
     planned.push_back(centre);
-    bodies.push_back(world.AddBox(half, centre + btVector3(0, 0, o.release_height_m), mass,
-                                  friction, restitution, o.collision_margin_m));
+    const btVector3 release = centre + btVector3(0, 0, o.release_height_m);
+    BoxOutcome& box = out.boxes[i];
+    if (world.OverlapDepth(half, release, o.collision_margin_m) > o.blocked_depth_m) {
+      bodies.push_back(nullptr);
+      box.blocked = true;
+      box.final_pose = {centre.x() / scale, centre.y() / scale, centre.z() / scale, 0, 0, 0, 1};
+      ++out.blocked_count;
+      mark_moved(i, static_cast<int>(i));
+      continue;
+    }
+    bodies.push_back(
+        world.AddBox(half, release, mass, friction, restitution, o.collision_margin_m));
     const SettleResult s = Settle(world, bodies, o, max_steps);
     out.steps += s.steps;
-    BoxOutcome& box = out.boxes[i];
     box.settle_steps = s.steps;
     box.settled = s.settled;
     // Every earlier box it may have disturbed, in packing order (so the first move reported is
@@ -231,6 +270,7 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
   for (size_t j = 0; j < n; ++j) {
     BoxOutcome& box = out.boxes[j];
     measure(j, static_cast<int>(n), &box.final_displacement_m, &box.final_rotation_deg);
+    if (bodies[j] == nullptr) continue;
     const btTransform& tr = bodies[j]->getWorldTransform();
     const btQuaternion q = tr.getRotation();
     box.final_pose = {tr.getOrigin().x() / scale,

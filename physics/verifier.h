@@ -51,6 +51,9 @@ struct PhysicsOptions {
   // A box has moved when its centre is farther than this from the plan or it turned more.
   double tolerance_m = 0.02;
   double tolerance_deg = 5.0;
+  // A release whose box would overlap a placed box by more than this is blocked (the arm could
+  // not put it there): only after an earlier box moved, or for a plan with overlapping boxes.
+  double blocked_depth_m = 0.005;
 };
 
 // The first option out of range, or OK.
@@ -74,7 +77,10 @@ struct BoxOutcome {
   double max_rotation_deg = 0;
   int settle_steps = 0;  // steps its own settling took (max_settle_s / time_step_s: did not)
   bool settled = false;  // its own settling reached the quiet criterion
-  bool moved = false;    // outside tolerance at some settling point
+  bool moved = false;    // outside tolerance at some settling point (or blocked)
+  // Its planned place was taken at its release (boxes that fell before it lie there, deeper
+  // than blocked_depth_m): it is not released, counts as moved, and its poses stay the plan.
+  bool blocked = false;
   BoxPose final_pose;
 };
 
@@ -84,6 +90,7 @@ struct EpisodeOutcome {
   // idx of the box whose release (and settling) showed that move; == n for the final settling.
   int moved_during = -1;
   int moved_count = 0;              // boxes outside tolerance at some settling point
+  int blocked_count = 0;            // releases blocked by fallen boxes (counted in moved_count)
   double worst_displacement_m = 0;  // over every box and settling point
   double worst_rotation_deg = 0;
   int64_t steps = 0;              // simulation steps of the whole episode

@@ -4,7 +4,9 @@
 # and `packtree physics` verifies the placements in Bullet (default options).
 # Usage: tools/make_physics_table.sh [BUILD_DIR] [COUNT] [OUT_DIR]
 #   RULES="none zhao-area ..." and SETTINGS="pct-s1 ..." (environment) choose the rows;
-#   JOBS (default 2) cells run side by side, each niced and single-threaded.
+#   JOBS (default 2) cells run side by side, each niced and single-threaded;
+#   STRESS=0 skips the second physics run of every cell with harsher constants (friction 0.3,
+#   a 3 cm release drop: the "harsh" column).
 # Writes OUT_DIR/<setting>__<policy>__<rule>.{csv,eval.json,physics.json} and prints the
 # markdown table (also OUT_DIR/table.md).
 set -euo pipefail
@@ -40,15 +42,30 @@ run_cell() {  # run_cell SETTING POLICY RULE
   local s=$1 p=$2 r=$3
   local tag="${s}__$(basename "${p#heuristic:}" .h5)__${r}"
   [ -s "$out/$tag.physics.json" ] && return 0  # done before (delete OUT_DIR to rerun)
-  nice -n 10 "$bin" eval --setting "$s" --policy "$p" --set "stability=$r" --count "$count" \
-    --seed 1 --threads 1 --dump "$out/$tag.csv" --json >"$out/$tag.eval.json" 2>/dev/null
+  if [ ! -s "$out/$tag.eval.json" ] || [ ! -s "$out/$tag.csv" ]; then
+    nice -n 10 "$bin" eval --setting "$s" --policy "$p" --set "stability=$r" --count "$count" \
+      --seed 1 --threads 1 --dump "$out/$tag.csv" --json >"$out/$tag.eval.json.tmp" 2>/dev/null
+    mv "$out/$tag.eval.json.tmp" "$out/$tag.eval.json"
+  fi
   nice -n 10 "$bin" physics "$out/$tag.csv" --setting "$s" --set "stability=$r" --seed 1 \
     --json >"$out/$tag.physics.json.tmp" 2>/dev/null
   mv "$out/$tag.physics.json.tmp" "$out/$tag.physics.json"
   echo "done $tag" >&2
 }
-export -f run_cell
+harsh_cell() {  # harsh_cell SETTING POLICY RULE: the same placements, harsher physics
+  local s=$1 p=$2 r=$3
+  local tag="${s}__$(basename "${p#heuristic:}" .h5)__${r}"
+  [ -s "$out/$tag.harsh.json" ] && return 0
+  nice -n 10 "$bin" physics "$out/$tag.csv" --setting "$s" --set "stability=$r" --seed 1 \
+    --friction 0.3 --release-height 0.03 --json --summary-only >"$out/$tag.harsh.json.tmp" 2>/dev/null
+  mv "$out/$tag.harsh.json.tmp" "$out/$tag.harsh.json"
+  echo "done harsh $tag" >&2
+}
+export -f run_cell harsh_cell
 export out bin count
 printf '%s\n' "${cells[@]}" | xargs -P "$jobs" -L 1 bash -c 'run_cell $0 $1 $2'
+if [ "${STRESS:-1}" != 0 ]; then
+  printf '%s\n' "${cells[@]}" | xargs -P "$jobs" -L 1 bash -c 'harsh_cell $0 $1 $2'
+fi
 
 python3 tools/physics_table.py "$out" $settings -- $rules | tee "$out/table.md"

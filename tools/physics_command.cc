@@ -118,6 +118,7 @@ nlohmann::json EpisodeJson(int64_t id, const physics::EpisodeOutcome& e, bool bo
                       {"first_moved", e.first_moved},
                       {"moved_during", e.moved_during},
                       {"moved", e.moved_count},
+                      {"blocked", e.blocked_count},
                       {"worst_displacement_m", e.worst_displacement_m},
                       {"worst_rotation_deg", e.worst_rotation_deg},
                       {"steps", e.steps}};
@@ -130,6 +131,7 @@ nlohmann::json EpisodeJson(int64_t id, const physics::EpisodeOutcome& e, bool bo
                      {"final_rotation_deg", b.final_rotation_deg},
                      {"settled", b.settled},
                      {"moved", b.moved},
+                     {"blocked", b.blocked},
                      {"final_centre", {b.final_pose.cx, b.final_pose.cy, b.final_pose.cz}},
                      {"final_quaternion",
                       {b.final_pose.qx, b.final_pose.qy, b.final_pose.qz, b.final_pose.qw}}});
@@ -247,12 +249,13 @@ int RunPhysics(const PhysicsCommandOptions& o) {
     if (Status st = RenderSettled(o, *setting, *file, results); !st.ok()) return Fail(st);
   }
 
-  int64_t standing = 0, boxes = 0, moved = 0;
+  int64_t standing = 0, boxes = 0, moved = 0, blocked = 0;
   double worst = 0, worst_rot = 0;
   for (const auto& r : results) {
     standing += r.stands;
     boxes += static_cast<int64_t>(r.boxes.size());
     moved += r.moved_count;
+    blocked += r.blocked_count;
     worst = std::max(worst, r.worst_displacement_m);
     worst_rot = std::max(worst_rot, r.worst_rotation_deg);
   }
@@ -285,6 +288,7 @@ int RunPhysics(const PhysicsCommandOptions& o) {
                           {"boxes", boxes},
                           {"moved_boxes", moved},
                           {"moved_share", moved_share},
+                          {"blocked_releases", blocked},
                           {"worst_displacement_m", worst},
                           {"worst_rotation_deg", worst_rot},
                           {"wall_seconds", wall}}},

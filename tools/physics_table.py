@@ -5,7 +5,8 @@ Usage: physics_table.py OUT_DIR SETTING... -- RULE...
 For each setting and policy: one row per rule with the utilisation (eval), the share of standing
 episodes, the share of moved boxes and the worst displacement; and, over the episodes that fell,
 how the first box that moved was supported in the plan (share of its base on tops at its z, and
-whether its centre lay over a supporting box).
+whether its centre lay over a supporting box); and the share standing under harsher physics
+(friction 0.3, 3 cm release drop) when the script made that run.
 """
 import csv
 import glob
@@ -49,8 +50,9 @@ def main():
     settings, rules = args[1:sep], args[sep + 1:]
     print("| setting | policy | rule | Uti (%) | episodes | stand (%) | boxes moved (%) | "
           "worst displacement (m) | first mover's support share (median, fallen episodes) | "
-          "centre over a supporter (fallen) | first move at its own release |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "centre over a supporter (fallen) | first move at its own release | "
+          "stand (%), harsh |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for s in settings:
         policies = sorted({os.path.basename(p).split("__")[1]
                            for p in glob.glob(os.path.join(out, s + "__*.physics.json"))},
@@ -75,11 +77,15 @@ def main():
                 fallen = len(shares)
                 shares.sort()
                 med = f"{shares[fallen // 2]:.2f}" if fallen else "—"
+                harsh = "—"
+                if os.path.exists(tag + ".harsh.json"):
+                    hs = json.load(open(tag + ".harsh.json"))["summary"]
+                    harsh = f"{100 * hs['standing_share']:.1f}"
                 pol = "heuristic:onlinebph" if p == "onlinebph" else f"`models/{p}.h5`"
                 print(f"| {s} | {pol} | {r} | {100 * ev['utilization']:.2f} | {sm['episodes']} | "
                       f"{100 * sm['standing_share']:.1f} | {100 * sm['moved_share']:.2f} | "
                       f"{sm['worst_displacement_m']:.3f} | {med} | "
-                      f"{centre}/{fallen} | {own}/{fallen} |")
+                      f"{centre}/{fallen} | {own}/{fallen} | {harsh} |")
 
 
 if __name__ == "__main__":

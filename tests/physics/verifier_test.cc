@@ -66,6 +66,7 @@ void ExpectVerdict(const Case& c, const PhysicsOptions& o, const std::string& la
         << c.name << " " << label;
     EXPECT_GE(r->first_moved, 0) << c.name << " " << label;
     EXPECT_GE(r->moved_during, r->first_moved) << c.name << " " << label;
+    EXPECT_EQ(r->blocked_count, 0) << c.name << " " << label;
   }
 }
 
@@ -155,6 +156,20 @@ TEST(PhysicsVerifier, DensitiesChangeMassesNotGeometry) {
   StatusOr<EpisodeOutcome> r = SimulateEpisode(kBin, boxes, {0.05f, 1.0f}, Defaults());
   ASSERT_TRUE(r.ok());
   EXPECT_TRUE(r->stands);
+}
+
+TEST(PhysicsVerifier, ReleaseIntoAnOccupiedPlaceIsBlocked) {
+  // The second box is planned where the first one stands: it cannot be released there.
+  StatusOr<EpisodeOutcome> r =
+      SimulateEpisode(kBin, {{2, 2, 0, 3, 3, 3}, {2, 2, 0, 3, 3, 3}}, {}, Defaults());
+  ASSERT_TRUE(r.ok());
+  EXPECT_FALSE(r->stands);
+  EXPECT_EQ(r->blocked_count, 1);
+  EXPECT_TRUE(r->boxes[1].blocked);
+  EXPECT_TRUE(r->boxes[1].moved);
+  EXPECT_FALSE(r->boxes[0].moved);
+  EXPECT_EQ(r->first_moved, 1);
+  EXPECT_LT(r->worst_displacement_m, 0.005);  // the first box did not move
 }
 
 TEST(PhysicsVerifier, EmptyEpisodeStands) {
