@@ -58,8 +58,10 @@ class World {
   }
 
   // The deepest overlap (metres, >= 0) a box of these half extents at `centre` would have with
-  // the bodies in the world (none: 0), before it is added.
-  double OverlapDepth(const btVector3& half, const btVector3& centre, double margin) {
+  // the boxes in the world that have moved (boxes[user index].moved; the container's user index
+  // is -1), before it is added.
+  double OverlapDepth(const btVector3& half, const btVector3& centre, double margin,
+                      const std::vector<BoxOutcome>& boxes) {
     btBoxShape shape(half);
     shape.setMargin(static_cast<btScalar>(margin));
     btCollisionObject probe;
@@ -69,13 +71,19 @@ class World {
     tr.setOrigin(centre);
     probe.setWorldTransform(tr);
     struct Deepest : btCollisionWorld::ContactResultCallback {
+      explicit Deepest(const std::vector<BoxOutcome>& b) : boxes(b) {}
+      const std::vector<BoxOutcome>& boxes;
       double depth = 0;
-      btScalar addSingleResult(btManifoldPoint& cp, const btCollisionObjectWrapper*, int, int,
-                               const btCollisionObjectWrapper*, int, int) override {
-        depth = std::max(depth, -static_cast<double>(cp.getDistance()));
+      bool Moved(const btCollisionObjectWrapper* w) const {
+        const int i = w->getCollisionObject()->getUserIndex();
+        return i >= 0 && boxes[i].moved;
+      }
+      btScalar addSingleResult(btManifoldPoint& cp, const btCollisionObjectWrapper* a, int, int,
+                               const btCollisionObjectWrapper* b, int, int) override {
+        if (Moved(a) || Moved(b)) depth = std::max(depth, -static_cast<double>(cp.getDistance()));
         return 0;
       }
-    } deepest;
+    } deepest(boxes);
     world_.contactTest(&probe, deepest);
     return deepest.depth;
   }
@@ -174,6 +182,10 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     if (std::min(b.l, b.w) * scale <= o.lateral_clearance_m + 2 * o.collision_margin_m)
       return InvalidArgument("physics: box " + std::to_string(i) +
                              " is narrower than lateral_clearance_m + 2 collision_margin_m");
+    for (size_t j = 0; j < i; ++j)
+      if (BoxesOverlap(placements[j], b))
+        return InvalidArgument("physics: boxes " + std::to_string(j) + " and " + std::to_string(i) +
+                               " overlap in the plan");
     if (!densities.empty() && !(densities[i] > 0 && std::isfinite(densities[i])))
       return InvalidArgument("physics: box " + std::to_string(i) + " has density " +
                              std::to_string(densities[i]) + " (must be > 0)");
@@ -243,7 +255,7 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     planned.push_back(centre);
     const btVector3 release = centre + btVector3(0, 0, o.release_height_m);
     BoxOutcome& box = out.boxes[i];
-    if (world.OverlapDepth(half, release, o.collision_margin_m) > o.blocked_depth_m) {
+    if (world.OverlapDepth(half, release, o.collision_margin_m, out.boxes) > o.blocked_depth_m) {
       bodies.push_back(nullptr);
       box.blocked = true;
       box.final_pose = {centre.x() / scale, centre.y() / scale, centre.z() / scale, 0, 0, 0, 1};
@@ -253,6 +265,7 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     }
     bodies.push_back(
         world.AddBox(half, release, mass, friction, restitution, o.collision_margin_m));
+    bodies.back()->setUserIndex(static_cast<int>(i));  // OverlapDepth finds its outcome
     const SettleResult s = Settle(world, bodies, o, max_steps);
     out.steps += s.steps;
     box.settle_steps = s.steps;

@@ -51,8 +51,9 @@ struct PhysicsOptions {
   // A box has moved when its centre is farther than this from the plan or it turned more.
   double tolerance_m = 0.02;
   double tolerance_deg = 5.0;
-  // A release whose box would overlap a placed box by more than this is blocked (the arm could
-  // not put it there): only after an earlier box moved, or for a plan with overlapping boxes.
+  // A release whose box would overlap a box that has moved by more than this is blocked (the arm
+  // could not put it there). An overlap with boxes within tolerance (a neighbour that drifted a
+  // few millimetres into the clearance) does not block: the box is released and pushes it aside.
   double blocked_depth_m = 0.005;
 };
 
@@ -78,8 +79,8 @@ struct BoxOutcome {
   int settle_steps = 0;  // steps its own settling took (max_settle_s / time_step_s: did not)
   bool settled = false;  // its own settling reached the quiet criterion
   bool moved = false;    // outside tolerance at some settling point (or blocked)
-  // Its planned place was taken at its release (boxes that fell before it lie there, deeper
-  // than blocked_depth_m): it is not released, counts as moved, and its poses stay the plan.
+  // Its planned place was taken at its release (boxes that moved lie there, deeper than
+  // blocked_depth_m): it is not released, counts as moved, and its poses stay the plan.
   bool blocked = false;
   BoxPose final_pose;
 };
@@ -100,7 +101,8 @@ struct EpisodeOutcome {
 // Simulates one packed episode. `placements` are in packing order, in bin units, inside `bin`,
 // resting on the floor or on earlier boxes as the packing world placed them (not checked: the
 // physics decides); `densities` gives each item's density (size n, > 0), or is empty for 1.
-// InvalidArgument for a box outside the bin, a bad density or options out of range.
+// InvalidArgument for a box outside the bin, two overlapping boxes, a bad density or options out
+// of range.
 StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box3>& placements,
                                          const std::vector<float>& densities,
                                          const PhysicsOptions& options);

@@ -158,18 +158,24 @@ TEST(PhysicsVerifier, DensitiesChangeMassesNotGeometry) {
   EXPECT_TRUE(r->stands);
 }
 
-TEST(PhysicsVerifier, ReleaseIntoAnOccupiedPlaceIsBlocked) {
-  // The second box is planned where the first one stands: it cannot be released there.
-  StatusOr<EpisodeOutcome> r =
-      SimulateEpisode(kBin, {{2, 2, 0, 3, 3, 3}, {2, 2, 0, 3, 3, 3}}, {}, Defaults());
+TEST(PhysicsVerifier, ReleaseIntoAPlaceTakenByAFallenBoxIsBlocked) {
+  // The plank falls off its pillar to the right, onto the floor where the last box is planned.
+  const std::vector<Box3> boxes = {{1, 3, 0, 2, 4, 3}, {1, 3, 3, 6, 4, 1}, {5, 3, 0, 2, 4, 1}};
+  StatusOr<EpisodeOutcome> r = SimulateEpisode(kBin, boxes, {}, Defaults());
   ASSERT_TRUE(r.ok());
   EXPECT_FALSE(r->stands);
-  EXPECT_EQ(r->blocked_count, 1);
-  EXPECT_TRUE(r->boxes[1].blocked);
-  EXPECT_TRUE(r->boxes[1].moved);
-  EXPECT_FALSE(r->boxes[0].moved);
   EXPECT_EQ(r->first_moved, 1);
-  EXPECT_LT(r->worst_displacement_m, 0.005);  // the first box did not move
+  EXPECT_EQ(r->blocked_count, 1);
+  EXPECT_TRUE(r->boxes[2].blocked);
+  EXPECT_TRUE(r->boxes[2].moved);
+  EXPECT_FALSE(r->boxes[0].moved);
+}
+
+TEST(PhysicsVerifier, OverlappingPlanIsAnError) {
+  StatusOr<EpisodeOutcome> r =
+      SimulateEpisode(kBin, {{2, 2, 0, 3, 3, 3}, {4, 2, 0, 3, 3, 3}}, {}, Defaults());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("boxes 0 and 1 overlap"), std::string::npos);
 }
 
 TEST(PhysicsVerifier, EmptyEpisodeStands) {
