@@ -85,6 +85,30 @@ std::vector<int> PaintOrder(const std::vector<Box3>& b) {
   return order;
 }
 
+// The isometric bin's floor and back edges (drawn before the boxes) and front edges (after).
+const cv::Scalar kWallColor(170, 170, 170);
+void DrawBinBack(cv::Mat& img, const PanelLayout& lay) {
+  const double L = lay.bin().l, W = lay.bin().w, H = lay.bin().h;
+  const double floor[4][3] = {{0, 0, 0}, {L, 0, 0}, {L, W, 0}, {0, W, 0}};
+  cv::Point pts[4];
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d q = lay.Iso(floor[k][0], floor[k][1], floor[k][2]);
+    pts[k] = cv::Point(int(std::lround(q.x)), int(std::lround(q.y)));
+  }
+  cv::fillConvexPoly(img, pts, 4, S(kFloorColor));
+  Line(img, lay, 0, 0, 0, 0, 0, H, kWallColor);
+  Line(img, lay, L, 0, 0, L, 0, H, kWallColor);
+  Line(img, lay, 0, W, 0, 0, W, H, kWallColor);
+  Line(img, lay, 0, 0, H, L, 0, H, kWallColor);
+  Line(img, lay, 0, 0, H, 0, W, H, kWallColor);
+}
+void DrawBinFront(cv::Mat& img, const PanelLayout& lay) {
+  const double L = lay.bin().l, W = lay.bin().w, H = lay.bin().h;
+  Line(img, lay, L, W, 0, L, W, H, kWallColor);
+  Line(img, lay, L, 0, H, L, W, H, kWallColor);
+  Line(img, lay, 0, W, H, L, W, H, kWallColor);
+}
+
 }  // namespace
 
 PanelLayout::PanelLayout(const Size3& bin) : bin_(bin) {
@@ -134,24 +158,10 @@ cv::Mat RenderEpisode(const Size3& bin, const std::vector<Box3>& placements,
                       const std::string& caption) {
   cv::Mat img(kPanelHeight, kPanelWidth, CV_8UC3, S(kBackground));
   const PanelLayout lay(bin);
-  const double L = bin.l, W = bin.w, H = bin.h;
-  const cv::Scalar wall(170, 170, 170);
+  const double L = bin.l, W = bin.w;
 
   // Isometric view: floor, back edges, boxes far to near, front edges.
-  {
-    const double floor[4][3] = {{0, 0, 0}, {L, 0, 0}, {L, W, 0}, {0, W, 0}};
-    cv::Point pts[4];
-    for (int k = 0; k < 4; ++k) {
-      const cv::Point2d q = lay.Iso(floor[k][0], floor[k][1], floor[k][2]);
-      pts[k] = cv::Point(int(std::lround(q.x)), int(std::lround(q.y)));
-    }
-    cv::fillConvexPoly(img, pts, 4, S(kFloorColor));
-  }
-  Line(img, lay, 0, 0, 0, 0, 0, H, wall);
-  Line(img, lay, L, 0, 0, L, 0, H, wall);
-  Line(img, lay, 0, W, 0, 0, W, H, wall);
-  Line(img, lay, 0, 0, H, L, 0, H, wall);
-  Line(img, lay, 0, 0, H, 0, W, H, wall);
+  DrawBinBack(img, lay);
   const int32_t n = static_cast<int32_t>(placements.size());
   for (int i : PaintOrder(placements)) {
     const Box3& b = placements[i];
@@ -164,9 +174,7 @@ cv::Mat RenderEpisode(const Size3& bin, const std::vector<Box3>& placements,
     FillPoly(img, lay, side_y, Shade(c, 0.62));
     FillPoly(img, lay, top, c);
   }
-  Line(img, lay, L, W, 0, L, W, H, wall);
-  Line(img, lay, L, 0, H, L, W, H, wall);
-  Line(img, lay, 0, W, H, L, W, H, wall);
+  DrawBinFront(img, lay);
 
   // Top view of the height map: boxes painted in order of their top, so each pixel shows the
   // highest top above it.
@@ -202,17 +210,7 @@ cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
                     const std::string& caption) {
   cv::Mat img(kPanelHeight, kPanelWidth, CV_8UC3, S(kBackground));
   const PanelLayout lay(bin);
-  const double L = bin.l, W = bin.w, H = bin.h;
-  const cv::Scalar wall(170, 170, 170);
-  {
-    const double floor[4][3] = {{0, 0, 0}, {L, 0, 0}, {L, W, 0}, {0, W, 0}};
-    FillPoly(img, lay, floor, kFloorColor);
-  }
-  Line(img, lay, 0, 0, 0, 0, 0, H, wall);
-  Line(img, lay, L, 0, 0, L, 0, H, wall);
-  Line(img, lay, 0, W, 0, 0, W, H, wall);
-  Line(img, lay, 0, 0, H, L, 0, H, wall);
-  Line(img, lay, 0, 0, H, 0, W, H, wall);
+  DrawBinBack(img, lay);
   const int32_t n = static_cast<int32_t>(boxes.size());
   std::vector<int> order(n);
   for (int i = 0; i < n; ++i) order[i] = i;
@@ -257,9 +255,7 @@ cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
       }
     }
   }
-  Line(img, lay, L, W, 0, L, W, H, wall);
-  Line(img, lay, L, 0, H, L, W, H, wall);
-  Line(img, lay, 0, W, H, L, W, H, wall);
+  DrawBinFront(img, lay);
   char line[96];
   std::snprintf(line, sizeof line, "moved: %d of %d (red)", moved, n);
   cv::putText(img, line, cv::Point(kTopLeft, kTopTop - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5,
