@@ -147,6 +147,7 @@ Status ValidateOptions(const PhysicsOptions& o) {
   if (!non_negative(o.restitution) || o.restitution > 1)
     return OptionError("restitution", "in [0, 1]");
   if (!positive(o.mass_density_kg_m3)) return OptionError("mass_density_kg_m3", "> 0");
+  if (!non_negative(o.min_density)) return OptionError("min_density", ">= 0");
   if (!non_negative(o.release_height_m)) return OptionError("release_height_m", ">= 0");
   if (!non_negative(o.lateral_clearance_m)) return OptionError("lateral_clearance_m", ">= 0");
   if (!positive(o.collision_margin_m)) return OptionError("collision_margin_m", "> 0");
@@ -248,7 +249,7 @@ StatusOr<EpisodeOutcome> SimulateEpisode(const Size3& bin, const std::vector<Box
     const double lx = b.l * scale, wy = b.w * scale, hz = b.h * scale;
     const btVector3 centre((b.x + b.l / 2.0) * scale, (b.y + b.w / 2.0) * scale,
                            (b.z + b.h / 2.0) * scale);
-    const double density = densities.empty() ? 1.0 : densities[i];
+    const double density = std::max(o.min_density, densities.empty() ? 1.0 : densities[i]);
     const double mass = density * o.mass_density_kg_m3 * lx * wy * hz;
     const btVector3 half((lx - o.lateral_clearance_m) / 2, (wy - o.lateral_clearance_m) / 2,
                          hz / 2);

@@ -31,6 +31,10 @@ struct PhysicsOptions {
   double restitution = 0.0;  // of every contact (each body gets sqrt(restitution))
   // Mass per cubic metre of an item of density 1 (the items' `density` column scales it).
   double mass_density_kg_m3 = 200.0;
+  // Item densities below this are simulated as this. Bullet's sequential-impulse solver cannot
+  // hold a stack whose masses differ several hundredfold (pct-s3 draws densities in (0, 1]: a
+  // 0.9 box on a 0.002 one sinks into it and slides off), so the mass ratio stays <= 1 / 0.1.
+  double min_density = 0.1;
   // Each box is released this far above its planned resting place, at rest (the arm's release).
   double release_height_m = 0.01;
   // Each box is simulated this much narrower in length and width than planned (half on each

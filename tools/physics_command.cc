@@ -34,7 +34,7 @@ struct PhysicsCommandOptions {
   // The verifier's options, copied into physics::PhysicsOptions (defaults there, docs/physics.md).
   double container = 1.0, friction = 0.5, restitution = 0.0, release_height = 0.01;
   double clearance = 0.002, time_step = 1.0 / 240.0, tolerance = 0.02, tolerance_deg = 5.0;
-  double mass_density = 200.0;
+  double mass_density = 200.0, min_density = 0.1;
   int solver_iterations = 50;
 };
 
@@ -211,6 +211,7 @@ int RunPhysics(const PhysicsCommandOptions& o) {
   po.tolerance_m = o.tolerance;
   po.tolerance_deg = o.tolerance_deg;
   po.mass_density_kg_m3 = o.mass_density;
+  po.min_density = o.min_density;
   if (Status st = physics::ValidateOptions(po); !st.ok()) return Fail(st);
 
   StatusOr<PlacementFile> file = ReadPlacementsCsv(o.placements);
@@ -280,7 +281,8 @@ int RunPhysics(const PhysicsCommandOptions& o) {
                           {"solver_iterations", po.solver_iterations},
                           {"tolerance_m", po.tolerance_m},
                           {"tolerance_deg", po.tolerance_deg},
-                          {"mass_density_kg_m3", po.mass_density_kg_m3}}},
+                          {"mass_density_kg_m3", po.mass_density_kg_m3},
+                          {"min_density", po.min_density}}},
                         {"summary",
                          {{"episodes", n},
                           {"standing", standing},
@@ -370,6 +372,10 @@ void AddPhysicsCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--render", opt->render,
                   "Draw the planned and the settled packing of each --seq into this PNG");
   cmd->add_option("--seq", opt->render_seqs, "Sequence id to draw with --render (repeatable)");
+  cmd->add_option("--min-density", opt->min_density,
+                  "Item densities below this are simulated as this (Bullet cannot hold stacks "
+                  "with mass ratios of several hundred)")
+      ->default_val(0.1);
   cmd->add_flag("--json", opt->json, "Print one JSON object (every episode and box) instead");
   cmd->add_flag("--summary-only", opt->summary_only, "Print only the summary (no episode rows)");
   cmd->callback([opt, &run] { run = [opt] { return RunPhysics(*opt); }; });

@@ -151,11 +151,17 @@ TEST(PhysicsVerifier, DeterministicAcrossRunsAndOrder) {
 }
 
 TEST(PhysicsVerifier, DensitiesChangeMassesNotGeometry) {
-  // A heavy box on a light one on full support stands whatever the density ratio.
+  // A heavy box on a light one on full support stands whatever the density ratio: the ratio is
+  // bounded by min_density (the pct-s3 case that made it necessary: 0.894 on 0.00165, 3x3x3 on
+  // a 3x3x1, which slid 16 cm without the bound).
   const std::vector<Box3> boxes = {{2, 2, 0, 4, 4, 3}, {2, 2, 3, 4, 4, 3}};
   StatusOr<EpisodeOutcome> r = SimulateEpisode(kBin, boxes, {0.05f, 1.0f}, Defaults());
   ASSERT_TRUE(r.ok());
   EXPECT_TRUE(r->stands);
+  const std::vector<Box3> s3 = {{7, 0, 0, 3, 3, 4}, {7, 0, 4, 3, 3, 1}, {7, 0, 5, 3, 3, 3}};
+  r = SimulateEpisode(kBin, s3, {0.5f, 0.00164854527f, 0.894041419f}, Defaults());
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(r->stands) << r->worst_displacement_m;
 }
 
 TEST(PhysicsVerifier, ReleaseIntoAPlaceTakenByAFallenBoxIsBlocked) {
