@@ -40,9 +40,10 @@ std::vector<Case> HandBuiltCases() {
       {"loaded_bridge",
        {{1, 2, 0, 2, 4, 3}, {6, 2, 0, 2, 4, 3}, {1, 2, 3, 7, 4, 1}, {3, 3, 4, 3, 2, 2}},
        true},
-      // A plank on a pillar with its centre 1.5 units beyond the pillar's edge.
+      // A plank on a pillar, flush with its left edge: its centre lies 0.5 units (5 cm) past
+      // the pillar's right edge.
       {"overhang_past_com", {{2, 3, 0, 2, 4, 3}, {2, 3, 3, 5, 4, 1}}, false},
-      // A plank resting on a pillar at its centre line only (centre half a unit past the edge).
+      // The same with a plank twice as high (a higher centre of mass, the same overhang).
       {"overhang_just_past_com", {{2, 3, 0, 2, 4, 3}, {2, 3, 3, 5, 4, 2}}, false},
       // A two-box tower whose bottom rests on the 1x1 corner of a pillar.
       {"tower_on_corner", {{2, 2, 0, 3, 3, 3}, {4, 4, 3, 3, 3, 3}, {4, 4, 6, 3, 3, 3}}, false},
