@@ -8,7 +8,9 @@
 #   STRESS=0 skips the second physics run of every cell with harsher constants (friction 0.3,
 #   a 3 cm release drop: the "harsh" column).
 # Writes OUT_DIR/<setting>__<policy>__<rule>.{csv,eval.json,physics.json} and prints the
-# markdown table (also OUT_DIR/table.md).
+# markdown table (also OUT_DIR/table.md). The time step is given as 0.00416667 s, the 6-digit
+# rounding of the default 1/240 s that the table in docs/physics.md was measured with, so that
+# the command regenerates it bit for bit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build}
@@ -48,7 +50,7 @@ run_cell() {  # run_cell SETTING POLICY RULE
     mv "$out/$tag.eval.json.tmp" "$out/$tag.eval.json"
   fi
   nice -n 10 "$bin" physics "$out/$tag.csv" --setting "$s" --set "stability=$r" --seed 1 \
-    --json >"$out/$tag.physics.json.tmp" 2>/dev/null
+    --time-step 0.00416667 --json >"$out/$tag.physics.json.tmp" 2>/dev/null
   mv "$out/$tag.physics.json.tmp" "$out/$tag.physics.json"
   echo "done $tag" >&2
 }
@@ -57,7 +59,7 @@ harsh_cell() {  # harsh_cell SETTING POLICY RULE: the same placements, harsher p
   local tag="${s}__$(basename "${p#heuristic:}" .h5)__${r}"
   [ -s "$out/$tag.harsh.json" ] && return 0
   nice -n 10 "$bin" physics "$out/$tag.csv" --setting "$s" --set "stability=$r" --seed 1 \
-    --friction 0.3 --release-height 0.03 --json --summary-only >"$out/$tag.harsh.json.tmp" 2>/dev/null
+    --time-step 0.00416667 --friction 0.3 --release-height 0.03 --json --summary-only >"$out/$tag.harsh.json.tmp" 2>/dev/null
   mv "$out/$tag.harsh.json.tmp" "$out/$tag.harsh.json"
   echo "done harsh $tag" >&2
 }

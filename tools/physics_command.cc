@@ -11,9 +11,9 @@
 #include "core/item_source.h"
 #include "tools/cli_common.h"
 #include "tools/commands.h"
-#ifdef PACKTREE_HAVE_PHYSICS  // physics/ was built (Bullet found; tools/CMakeLists.txt)
+// The options struct is plain C++ and always available; the functions need the library, built
+// only with Bullet (PACKTREE_HAVE_PHYSICS, tools/CMakeLists.txt).
 #include "physics/verifier.h"
-#endif
 #if defined(PACKTREE_HAVE_PHYSICS) && defined(PACKTREE_HAVE_OPENCV)
 #include <opencv2/imgcodecs.hpp>
 
@@ -31,11 +31,7 @@ struct PhysicsCommandOptions {
   uint64_t seed = 1;
   int64_t count = -1;
   bool json = false, summary_only = false;
-  // The verifier's options, copied into physics::PhysicsOptions (defaults there, docs/physics.md).
-  double container = 1.0, friction = 0.5, restitution = 0.0, release_height = 0.01;
-  double clearance = 0.002, time_step = 1.0 / 240.0, tolerance = 0.02, tolerance_deg = 5.0;
-  double mass_density = 200.0, min_density = 0.1;
-  int solver_iterations = 50;
+  physics::PhysicsOptions physics;  // its defaults are the command's (docs/physics.md)
 };
 
 #ifdef PACKTREE_HAVE_PHYSICS
@@ -200,18 +196,7 @@ int RunPhysics(const PhysicsCommandOptions& o) {
 #else
   StatusOr<Setting> setting = ResolveSetting(o.setting, o.overrides);
   if (!setting.ok()) return Fail(setting.status());
-  physics::PhysicsOptions po;
-  po.container_m = o.container;
-  po.friction = o.friction;
-  po.restitution = o.restitution;
-  po.release_height_m = o.release_height;
-  po.lateral_clearance_m = o.clearance;
-  po.time_step_s = o.time_step;
-  po.solver_iterations = o.solver_iterations;
-  po.tolerance_m = o.tolerance;
-  po.tolerance_deg = o.tolerance_deg;
-  po.mass_density_kg_m3 = o.mass_density;
-  po.min_density = o.min_density;
+  const physics::PhysicsOptions& po = o.physics;
   if (Status st = physics::ValidateOptions(po); !st.ok()) return Fail(st);
 
   StatusOr<PlacementFile> file = ReadPlacementsCsv(o.placements);
@@ -345,37 +330,40 @@ void AddPhysicsCommand(CLI::App& app, std::function<int()>& run) {
       ->default_val(1);
   cmd->add_option("--count", opt->count, "Verify only the first COUNT episodes (default: all)")
       ->default_val(-1);
-  cmd->add_option("--friction", opt->friction, "Coulomb friction of every contact")
-      ->default_val(0.5);
-  cmd->add_option("--restitution", opt->restitution, "Restitution of every contact")
-      ->default_val(0.0);
-  cmd->add_option("--release-height", opt->release_height,
+  cmd->add_option("--friction", opt->physics.friction, "Coulomb friction of every contact")
+      ->capture_default_str();
+  cmd->add_option("--restitution", opt->physics.restitution, "Restitution of every contact")
+      ->capture_default_str();
+  cmd->add_option("--release-height", opt->physics.release_height_m,
                   "Height above its planned place each box is released from (m)")
-      ->default_val(0.01);
-  cmd->add_option("--container", opt->container, "Real length of the bin's longest side (m)")
-      ->default_val(1.0);
-  cmd->add_option("--clearance", opt->clearance,
+      ->capture_default_str();
+  cmd->add_option("--container", opt->physics.container_m,
+                  "Real length of the bin's longest side (m)")
+      ->capture_default_str();
+  cmd->add_option("--clearance", opt->physics.lateral_clearance_m,
                   "Each box is simulated this much narrower in length and width (m)")
-      ->default_val(0.002);
-  cmd->add_option("--time-step", opt->time_step, "Fixed simulation time step (s)")
-      ->default_val(1.0 / 240.0);
-  cmd->add_option("--solver-iterations", opt->solver_iterations, "Constraint solver iterations")
-      ->default_val(50);
-  cmd->add_option("--tolerance", opt->tolerance,
+      ->capture_default_str();
+  cmd->add_option("--time-step", opt->physics.time_step_s, "Fixed simulation time step (s)")
+      ->capture_default_str();
+  cmd->add_option("--solver-iterations", opt->physics.solver_iterations,
+                  "Constraint solver iterations")
+      ->capture_default_str();
+  cmd->add_option("--tolerance", opt->physics.tolerance_m,
                   "A box moved when its centre left its plan by more than this (m)")
-      ->default_val(0.02);
-  cmd->add_option("--tolerance-deg", opt->tolerance_deg, "... or it turned more than this (deg)")
-      ->default_val(5.0);
-  cmd->add_option("--mass-density", opt->mass_density,
+      ->capture_default_str();
+  cmd->add_option("--tolerance-deg", opt->physics.tolerance_deg,
+                  "... or it turned more than this (deg)")
+      ->capture_default_str();
+  cmd->add_option("--mass-density", opt->physics.mass_density_kg_m3,
                   "Mass per cubic metre of an item of density 1 (kg/m^3)")
-      ->default_val(200.0);
+      ->capture_default_str();
   cmd->add_option("--render", opt->render,
                   "Draw the planned and the settled packing of each --seq into this PNG");
   cmd->add_option("--seq", opt->render_seqs, "Sequence id to draw with --render (repeatable)");
-  cmd->add_option("--min-density", opt->min_density,
+  cmd->add_option("--min-density", opt->physics.min_density,
                   "Item densities below this are simulated as this (Bullet cannot hold stacks "
                   "with mass ratios of several hundred)")
-      ->default_val(0.1);
+      ->capture_default_str();
   cmd->add_flag("--json", opt->json, "Print one JSON object (every episode and box) instead");
   cmd->add_flag("--summary-only", opt->summary_only, "Print only the summary (no episode rows)");
   cmd->callback([opt, &run] { run = [opt] { return RunPhysics(*opt); }; });
