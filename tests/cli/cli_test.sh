@@ -10,25 +10,8 @@ trap 'rm -rf "$tmp"' EXIT
 pass=0
 fail=0
 
-run_stderr() {  # run_stderr args...: sets err (packtree's stderr) and rc
-  err=$("$bin" "$@" 2>&1 >/dev/null)
-  rc=$?
-}
-
-expect_fail() {  # expect_fail "substring of the error" args...
-  local want=$1
-  shift
-  local err rc
-  run_stderr "$@"
-  local lines
-  lines=$(printf '%s\n' "$err" | grep -c .)
-  if [ $rc -ne 0 ] && [[ "$err" == *"$want"* ]] && [ "$lines" -eq 1 ]; then
-    pass=$((pass + 1))
-  else
-    fail=$((fail + 1))
-    echo "FAIL: packtree $* -> rc=$rc, stderr: $err (wanted one line containing '$want')"
-  fi
-}
+# shellcheck source=tests/cli/expect.sh
+source "$src/tests/cli/expect.sh"
 
 expect_ok() {  # expect_ok args...
   if "$bin" "$@" >"$tmp/out.txt" 2>"$tmp/err.txt"; then

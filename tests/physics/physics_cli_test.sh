@@ -4,25 +4,14 @@
 # good inputs print the documented table and JSON; two runs give the same output.
 set -u
 bin=$1
+src=$2
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 pass=0
 fail=0
 
-expect_fail() {  # expect_fail "substring of the error" args...
-  local want=$1
-  shift
-  local err rc lines
-  err=$("$bin" "$@" 2>&1 >/dev/null)
-  rc=$?
-  lines=$(printf '%s\n' "$err" | grep -c .)
-  if [ $rc -ne 0 ] && [[ "$err" == *"$want"* ]] && [ "$lines" -eq 1 ]; then
-    pass=$((pass + 1))
-  else
-    fail=$((fail + 1))
-    echo "FAIL: packtree $* -> rc=$rc, stderr: $err (wanted one line containing '$want')"
-  fi
-}
+# shellcheck source=tests/cli/expect.sh
+source "$src/tests/cli/expect.sh"
 
 expect_ok() {  # expect_ok OUT args...: stdout into OUT
   local out=$1
