@@ -32,8 +32,8 @@ struct CutSequence {
 // side_max >= 2 * side_min - 1 and every bin side >= side_min; Setting::Validate enforces it for
 // the cut settings) (a box side longer than side_max is
 // split at a uniform position that leaves both parts >= side_min). order_by_dependency = false
-// gives CUT-1 (sorted by bottom z, ties in random order); true gives CUT-2 (a random order in which every
-// item comes after all the items it rests on).
+// gives CUT-1 (sorted by bottom z, ties in random order); true gives CUT-2 (a random order in which
+// every item comes after all the items it rests on).
 CutSequence GenerateCut(const Size3& bin, int32_t side_min, int32_t side_max,
                         bool order_by_dependency, Rng& rng);
 

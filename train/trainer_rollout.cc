@@ -27,18 +27,8 @@ Status Trainer::Rollout() {
   proposal_counts_ = {};
   const bool open = proposals_open();
   for (int32_t t = 0; t < config_.horizon; ++t) {
-    act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
-                        values_.data(), false);
-    if (proposer_) {
-      // The first pass's hbar conditions the denoiser; with the proposals joined, the second
-      // pass over all leaves decides (docs/diffusion.md).
-      PACKTREE_RETURN_IF_ERROR(Propose(*env_, config_.seed, !open, &proposal_counts_));
-      if (open) {
-        env_->Observe();
-        act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
-                            values_.data(), false);
-      }
-    }
+    PACKTREE_RETURN_IF_ERROR(
+        DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true, &proposal_counts_));
     const model::BatchObservation& obs = env_->observation();
     for (int32_t b = 0; b < n; ++b) {
       const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
@@ -130,6 +120,21 @@ void Trainer::ComputeAdvantages() {
     advantages_[i] = static_cast<float>((advantages_[i] - mean) * inv);
 }
 
+Status Trainer::DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_when_closed,
+                               ProposalCounts* counts) {
+  act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
+                      values_.data(), false);
+  if (!proposer_ || (!proposals_open() && !test_when_closed)) return Status::Ok();
+  // The first pass's hbar conditions the denoiser; with the proposals joined, the second pass
+  // over all leaves decides (docs/diffusion.md).
+  PACKTREE_RETURN_IF_ERROR(Propose(env, seed, !proposals_open(), counts));
+  if (!proposals_open()) return Status::Ok();
+  env.Observe();
+  act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
+                      values_.data(), false);
+  return Status::Ok();
+}
+
 StatusOr<double> Trainer::Validate() {
   const int32_t v = config_.val_sequences;
   rollout::EnvBatchOptions eo;
@@ -142,14 +147,8 @@ StatusOr<double> Trainer::Validate() {
   int32_t remaining = v;
   ProposalCounts unused;
   while (remaining > 0) {
-    act_model_->Forward(act_model_->store().data(), val.observation(), log_probs_.data(),
-                        values_.data(), false);
-    if (proposer_ && proposals_open()) {
-      PACKTREE_RETURN_IF_ERROR(Propose(val, config_.val_seed, false, &unused));
-      val.Observe();
-      act_model_->Forward(act_model_->store().data(), val.observation(), log_probs_.data(),
-                          values_.data(), false);
-    }
+    PACKTREE_RETURN_IF_ERROR(
+        DecisionPasses(val, config_.val_seed, /*test_when_closed=*/false, &unused));
     const model::BatchObservation& obs = val.observation();
     for (int32_t b = 0; b < v; ++b)
       actions_[b] = model::GreedyCandidate(log_probs_.data() + obs.cand_offsets[b],

@@ -87,6 +87,11 @@ class Trainer {
   void ChunkGradient(int lane, int32_t chunk, const std::vector<int64_t>& batch, int32_t c0,
                      int32_t k, double bc_coef, const kernels::PpoConfig& ppo);
   StatusOr<double> Validate();
+  // One decision's network passes over env's observation into log_probs_ and values_: the first
+  // pass; with the proposer, its proposals (admitted once joined; before that tested only, and
+  // only when test_when_closed) and the second pass over all leaves.
+  Status DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_when_closed,
+                        ProposalCounts* counts);
   // Samples the denoiser on act_model_'s last Forward (over env's observation), projects every
   // sample and offers it to env's slots (dry_run: tested only), counting into `counts`; the
   // generator of slot b is seeded from (seed, its episode id, its item index).
