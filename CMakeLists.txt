@@ -25,7 +25,7 @@ cmake_dependent_option(PACKTREE_BUILD_TRAIN "Build train/ (needs rollout, HDF5, 
                        "PACKTREE_BUILD_ROLLOUT" OFF)
 cmake_dependent_option(PACKTREE_BUILD_TOOLS "Build the packtree command line (needs train, CLI11)"
                        ON "PACKTREE_BUILD_TRAIN" OFF)
-option(PACKTREE_BUILD_DEPLOY "Build deploy/ (a placeholder interface target today)" ON)
+option(PACKTREE_BUILD_DEPLOY "Build deploy/ (the robot cell: each unit of deploy/CMakeLists.txt)" ON)
 # The physics verifier (physics/, docs/physics.md) needs Bullet: AUTO builds it when Bullet is found.
 set(PACKTREE_BUILD_PHYSICS AUTO CACHE STRING "Build physics/ (the Bullet verifier): AUTO, ON or OFF")
 set_property(CACHE PACKTREE_BUILD_PHYSICS PROPERTY STRINGS AUTO ON OFF)

@@ -7,6 +7,8 @@ cd "$(dirname "$0")/.."
 PACKAGES=(build-essential cmake git pkg-config
           libeigen3-dev libtbb-dev libhdf5-dev libopencv-dev
           libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libbullet-dev
+          libssl-dev libopenmpi-dev openmpi-bin
+          python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-h5py
           clang libclang-rt-14-dev)
 missing=()
 for p in "${PACKAGES[@]}"; do
