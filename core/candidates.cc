@@ -267,6 +267,8 @@ Status GenerateCandidates(const PackingState& s, const Item& item, Workspace& ws
       }
       break;
     }
+    case CandidateScheme::kNone:  // no scheme leaves: explicit placements only (AdmitPlacement)
+      break;
   }
   if (!ok)
     return CapacityExceeded("setting '" + st.name + "': more than " +

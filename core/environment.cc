@@ -118,8 +118,17 @@ Status Environment::GenerateSchemeCandidates() {
     phase_ = EnvPhase::kDone;
     return st;
   }
-  phase_ = candidates_.n == 0 ? EnvPhase::kDone : EnvPhase::kShowing;
+  // Without scheme leaves (scheme none) the item is shown with none: the end rule moves to after
+  // the admission of explicit placements (EndWithoutLeaves).
+  phase_ = candidates_.n == 0 && setting().scheme != CandidateScheme::kNone ? EnvPhase::kDone
+                                                                            : EnvPhase::kShowing;
   return Status::Ok();
+}
+
+bool Environment::EndWithoutLeaves() {
+  if (phase_ != EnvPhase::kShowing || candidates_.n > 0) return false;
+  phase_ = EnvPhase::kDone;
+  return true;
 }
 
 Status Environment::Arrive(const Item& item) {

@@ -98,6 +98,11 @@ class Environment {
   StatusOr<StepResult> ApplyPlacement(const Box3& placement, bool require_stable = true);
   // Online: ends the episode (no more items). Done at once; the packed boxes stay.
   void EndEpisode();
+  // The end rule of scheme none (the diffusion-only arm): an item shown with no leaf after the
+  // admission of explicit placements ends the episode (it is not packed), as an item without scheme
+  // candidates does under every other scheme. Returns whether it ended the episode; a no-op with
+  // leaves or outside kShowing.
+  bool EndWithoutLeaves();
 
   bool done() const { return phase_ == EnvPhase::kDone; }
   EnvPhase phase() const { return phase_; }

@@ -23,6 +23,7 @@ StatusOr<EpisodeResult> RunEpisode(Environment& env, Policy& policy, const ItemS
     PACKTREE_RETURN_IF_ERROR(env.Arrive(item));
     if (env.done()) break;  // no candidate for this item: the episode end
     const Decision d = policy.Decide(env, rng);
+    if (d.none() && env.EndWithoutLeaves()) break;  // scheme none: no placement was admitted
     if (end_on_fallback && d.fallback) break;
     StatusOr<StepResult> step =
         d.candidate >= 0 ? env.ApplyDecision(d.candidate) : env.ApplyPlacement(d.placement, true);

@@ -23,6 +23,9 @@ struct Decision {
   // environment's first-fit candidate, or a fallback phase of the heuristic's generator). The
   // PCT repository's heuristic code ends the episode there; RunEpisode does so on request.
   bool fallback = false;
+  // No placement: the policy found none to offer (a proposer under scheme none with no admitted
+  // proposal). RunEpisode ends the episode there (Environment::EndWithoutLeaves).
+  bool none() const { return candidate < 0 && placement.l == 0; }
 };
 
 // The candidate a Decision stands for in `candidates`: its index, or the first candidate whose

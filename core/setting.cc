@@ -31,6 +31,8 @@ const char* ToString(CandidateScheme s) {
       return "cp";
     case CandidateScheme::kFc:
       return "fc";
+    case CandidateScheme::kNone:
+      return "none";
   }
   return "?";
 }
@@ -61,10 +63,10 @@ StatusOr<StabilityRule> ParseStabilityRule(const std::string& name) {
 
 StatusOr<CandidateScheme> ParseCandidateScheme(const std::string& name) {
   for (auto s : {CandidateScheme::kEms, CandidateScheme::kEv, CandidateScheme::kEp,
-                 CandidateScheme::kCp, CandidateScheme::kFc})
+                 CandidateScheme::kCp, CandidateScheme::kFc, CandidateScheme::kNone})
     if (name == ToString(s)) return s;
   return InvalidArgument("unknown candidate scheme '" + name +
-                         "' (expected ems, ev, ep, cp or fc)");
+                         "' (expected ems, ev, ep, cp, fc or none)");
 }
 
 StatusOr<ItemSourceKind> ParseItemSourceKind(const std::string& name) {

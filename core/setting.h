@@ -13,7 +13,9 @@
 namespace packtree {
 
 enum class StabilityRule { kNone, kZhaoArea, kPctMassflow, kComHull };
-enum class CandidateScheme { kEms, kEv, kEp, kCp, kFc };
+// kNone: no scheme leaves at all (the diffusion-only arm: every leaf is a proposal, and the
+// episode ends at the first item with no admitted placement, Environment::EndWithoutLeaves).
+enum class CandidateScheme { kEms, kEv, kEp, kCp, kFc, kNone };
 // The FC scheme's grid: every position of every orientation (kFull), or the PCT reference's grid
 // heuristics' loop (kReference: x < L - l and y < W - w with the item's unrotated l and w for every
 // orientation, so never flush with the right and back walls; docs/candidates.md).

@@ -55,6 +55,9 @@ void PointerHead<T>::Forward(const T* params, int num_states, const int* cand_of
   const T clip = static_cast<T>(config_.clip);
   const bool reference = UseReference();
   for (int b = 0; b < num_states; ++b) {
+    // A state with no leaf at all (scheme none's first pass, before the proposals) has no
+    // distribution; one whose leaves are all masked out is an error.
+    if (cand_offsets[b] == cand_offsets[b + 1]) continue;
     const T* qb = qk_.data() + static_cast<size_t>(b) * d;
     T max_logit = -std::numeric_limits<T>::infinity();
     for (int j = cand_offsets[b]; j < cand_offsets[b + 1]; ++j) {

@@ -43,7 +43,8 @@ Decision NetworkPolicy::Decide(const Environment& env, Rng& rng) {
   LayoutObservation(1, &nb, &nc, &obs_);
   WriteStateRows(setting_.bin, 0, View(env), &obs_);
   model_.Forward(params_->data(), obs_, log_probs_.data(), values_.data(), false);
-  if (!proposals_) return {GreedyCandidate(log_probs_.data(), nc), {}};
+  if (!proposals_)
+    return nc > 0 ? Decision{GreedyCandidate(log_probs_.data(), nc), {}} : Decision{};
   // Second pass: the scheme's leaves and the admitted proposals.
   Rng r = ProposalRng(rng);
   model_.SampleDenoiser(params_->data(), &r, samples_.data());
@@ -56,6 +57,7 @@ Decision NetworkPolicy::Decide(const Environment& env, Rng& rng) {
   StateView view = View(env);
   SetLeaves(leaves_, &view);
   const int32_t n = leaves_.n;
+  if (n == 0) return {};  // scheme none and no proposal admitted: the episode ends
   LayoutObservation(1, &nb, &n, &obs_);
   WriteStateRows(setting_.bin, 0, view, &obs_);
   model_.Forward(params_->data(), obs_, log_probs_.data(), values_.data(), false);

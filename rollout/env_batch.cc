@@ -233,6 +233,27 @@ Status EnvBatch::AdmitCandidates(const Box3* placements, const int32_t* offsets,
   return CollectStatus();
 }
 
+StatusOr<int32_t> EnvBatch::EndWithoutLeaves(uint8_t* ended) {
+  std::fill(ended, ended + size(), uint8_t{0});
+  if (setting_.scheme != CandidateScheme::kNone) return 0;
+  GrowWorkspaces();
+  ForEachSlot(
+      [&](int32_t b, Workspace& ws) {
+        if (!status_[b].ok() || !envs_[b]->EndWithoutLeaves()) return;
+        FinishSlot(b, ws);
+        ended[b] = 1;
+      },
+      /*affinity=*/true);
+  PACKTREE_RETURN_IF_ERROR(CollectStatus());
+  int32_t n = 0;
+  for (int32_t b = 0; b < size(); ++b)
+    if (ended[b]) {
+      finished_.push_back(finished_slot_[b]);
+      ++n;
+    }
+  return n;
+}
+
 void EnvBatch::Observe() { WriteObservations(); }
 
 int32_t EnvBatch::num_awaiting() const {
@@ -266,8 +287,13 @@ Status EnvBatch::RestoreSlots(const std::vector<int64_t>& episode_count,
   for (int32_t b = 0; b < size(); ++b) {
     episodes_started_[b] = episode_count[b];
     PACKTREE_RETURN_IF_ERROR(ResetSlot(b, b + episode_count[b] * size(), ws));
-    for (size_t k = 0; k < actions[b].size() / per_step; ++k) {
+    const size_t steps = actions[b].size() / per_step;
+    for (size_t k = 0; k < steps; ++k) {
       const int32_t* a = actions[b].data() + k * per_step;
+      if (placements && a[0] == kPendingLeaves) {
+        PACKTREE_RETURN_IF_ERROR(AdmitPendingLeaves(b, a, steps - k - 1));
+        break;
+      }
       StatusOr<StepResult> r = placements
                                    ? envs_[b]->StepPlacement({a[0], a[1], a[2], a[3], a[4], a[5]})
                                    : envs_[b]->Step(a[0]);
@@ -283,6 +309,27 @@ Status EnvBatch::RestoreSlots(const std::vector<int64_t>& episode_count,
   }
   finished_.clear();
   if (options_.write_observations) WriteObservations();
+  return Status::Ok();
+}
+
+Status EnvBatch::AdmitPendingLeaves(int32_t b, const int32_t* record, size_t records_after) {
+  const int32_t n = record[1];
+  const std::string where = "EnvBatch::RestorePlacements: slot " + std::to_string(b) + ": ";
+  if (n < 0 || static_cast<size_t>(n) != records_after)
+    return InvalidArgument(where + "the pending leaves' record announces " + std::to_string(n) +
+                           " leaves but " + std::to_string(records_after) + " records follow");
+  std::vector<Box3> boxes(n);
+  for (int32_t i = 0; i < n; ++i) {
+    const int32_t* p = record + 6 * (i + 1);
+    boxes[i] = {p[0], p[1], p[2], p[3], p[4], p[5]};
+  }
+  std::vector<AdmitResult> results(n);
+  StatusOr<int32_t> admitted =
+      envs_[b]->AdmitCandidates(boxes.data(), n, CandidateSource::kProposer, results.data());
+  if (!admitted.ok()) return Status(admitted.status().code(), where + admitted.status().message());
+  if (*admitted != n)
+    return InvalidArgument(where + "only " + std::to_string(*admitted) + " of its " +
+                           std::to_string(n) + " pending leaves are admissible again");
   return Status::Ok();
 }
 

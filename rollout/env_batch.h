@@ -69,6 +69,8 @@ class SlotVisitor {
   ~SlotVisitor() = default;
 };
 
+inline constexpr int32_t kPendingLeaves = -1;
+
 class EnvBatch {
  public:
   EnvBatch(const Setting& setting, const EnvBatchOptions& options);
@@ -104,6 +106,12 @@ class EnvBatch {
   Status AdmitCandidates(const Box3* placements, const int32_t* offsets,
                          CandidateSource source = CandidateSource::kProposer,
                          AdmitResult* results = nullptr, bool dry_run = false);
+  // Phase 3b (scheme none, the diffusion-only arm): a slot whose shown item has no leaf after the
+  // admission ends its episode (Environment::EndWithoutLeaves): recorded, reset (a generated slot
+  // shows the first item of its next episode, again without leaves; an online slot awaits an
+  // item) and ended[b] = 1 (dones()[b] = 1 as well); ended[b] = 0 elsewhere. ended: (B). Returns
+  // the number of slots that ended. A no-op under every other scheme. Call Observe after.
+  StatusOr<int32_t> EndWithoutLeaves(uint8_t* ended);
   // Phase 4: writes the batch observation of every slot (after Step it is already written).
   void Observe();
 
@@ -117,6 +125,9 @@ class EnvBatch {
                  const std::vector<std::vector<int32_t>>& actions);
   // The same with the placements made instead of candidate indices (6 integers x y z l w h per
   // step): for a run whose candidates included proposals, which a replay does not regenerate.
+  // A record {kPendingLeaves, n, 0, 0, 0, 0} followed by n placements ends a list: those are
+  // admitted (source kProposer, in order) as the leaves of the slot's shown item instead of being
+  // placed (a checkpoint taken with the decision's leaves already admitted, scheme none).
   Status RestorePlacements(const std::vector<int64_t>& episode_count,
                            const std::vector<std::vector<int32_t>>& placements);
 
@@ -145,6 +156,7 @@ class EnvBatch {
 
  private:
   Status ResetSlot(int32_t b, int64_t episode_id, Workspace& ws);
+  Status AdmitPendingLeaves(int32_t b, const int32_t* record, size_t records_after);
   Status RestoreSlots(const std::vector<int64_t>& episode_count,
                       const std::vector<std::vector<int32_t>>& actions, bool placements);
   void ApplySlot(int32_t b, int32_t action, Workspace& ws, SlotVisitor* before_step);

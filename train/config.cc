@@ -124,6 +124,16 @@ Status TrainConfig::Validate() const {
   if (steps < 0 || minutes < 0) return bad("steps", "budget must be >= 0");
   StatusOr<Setting> resolved = ResolveSetting();
   if (!resolved.ok()) return resolved.status();
+  if (resolved->scheme == CandidateScheme::kNone) {  // the diffusion-only arm (docs/diffusion.md)
+    if (diffusion_samples <= 0)
+      return bad("diffusion_samples",
+                 "must be positive with scheme=none: every leaf is a proposal (the setting has "
+                 "no scheme leaves)");
+    if (warm_updates > 0 && bc_coef > 0)
+      return bad("warm_updates",
+                 "must be 0 with scheme=none: the warm start imitates a heuristic among the "
+                 "scheme's leaves, and there are none");
+  }
   if (!setting_definition.empty() && setting_definition != resolved->Definition())
     return bad("setting_definition",
                "'" + setting_definition + "' does not match what " + setting +

@@ -82,6 +82,9 @@ class ReplayBuffer {
                                   const int32_t* heuristic_actions);
   void SetOutcomes(int64_t first, int32_t count, const float* rewards, const uint8_t* dones);
   void AddEpisode(const EpisodeRecord& record) { episodes_.push_back(record); }
+  // Marks transition i as the last of its episode after the step (scheme none: the end shows at
+  // the next decision's admission, after the step was stored).
+  void MarkDone(int64_t i) { done_[i] = 1; }
 
   // Rebuilds the network input of transitions indices[0..n) into `out` (which must have been
   // sized by model::AllocateObservation for at least n states). Splits the states over oneTBB

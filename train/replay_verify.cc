@@ -164,6 +164,14 @@ StatusOr<ReplayVerification> VerifyReplay(const ReplayData& d) {
       // The last stored step of a running episode exhausts the stored items: done is expected
       // from the re-simulation there but was not stored.
       const bool last = k + 1 == ts.size();
+      // Scheme none (the diffusion-only arm): an episode ends when no proposal for the next item
+      // was admitted, which the stored steps do not contain: the stored done of its last step
+      // stands for that end.
+      if (last && d.done[t] && !r->done && env.setting().scheme == CandidateScheme::kNone &&
+          env.EndWithoutLeaves()) {
+        ++v.transitions_checked;
+        continue;
+      }
       if (record || !last) {
         if (static_cast<bool>(d.done[t]) != r->done)
           return fail(e, step,

@@ -32,6 +32,9 @@ Status MakeDirs(const std::string& dir) {
 Status Trainer::Setup() {
   const model::ModelSpec spec = ModelSpecOf(config_);
   proposer_ = spec.denoiser.has_value();
+  // Scheme none: the proposals are the only leaves, so they take part from the first update.
+  diffusion_only_ = setting_.scheme == CandidateScheme::kNone;
+  if (diffusion_only_) proposals_from_update_ = 0;
   rollout::EnvBatchOptions eo;
   eo.batch_size = config_.num_envs;
   eo.seed = config_.seed;
@@ -82,6 +85,7 @@ Status Trainer::Setup() {
     admit_results_.resize(rows);
     proposal_offsets_.resize(max_states + 1);
     proposal_rngs_.resize(max_states);
+    slot_mask_.resize(max_states);
   }
   values_.resize(std::max(config_.num_envs, config_.val_sequences));
   chosen_log_probs_.resize(config_.num_envs);

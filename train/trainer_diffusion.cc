@@ -11,8 +11,8 @@
 
 namespace packtree::train::internal {
 
-Status Trainer::Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run,
-                        ProposalCounts* counts) {
+Status Trainer::Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts,
+                        const uint8_t* mask) {
   const int32_t n = env.size(), na = act_model_->spec().denoiser->samples;
   for (int32_t b = 0; b < n; ++b) {
     const Environment& e = env.env(b);
@@ -20,19 +20,24 @@ Status Trainer::Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run,
                            kProposalStream + static_cast<uint64_t>(e.item_index()));
   }
   act_model_->SampleDenoiser(act_model_->store().data(), proposal_rngs_.data(), samples_.data());
-  for (int32_t b = 0; b <= n; ++b) proposal_offsets_[b] = b * na;
+  // A masked-out slot offers nothing (its rows are sampled, not projected).
+  proposal_offsets_[0] = 0;
+  for (int32_t b = 0; b < n; ++b)
+    proposal_offsets_[b + 1] = proposal_offsets_[b] + (mask == nullptr || mask[b] ? na : 0);
+  const auto row = [&](int32_t b, int32_t k) {
+    return proposal_offsets_[b] + k;  // the slot's k-th offered placement
+  };
   tbb::parallel_for(0, n, [&](int32_t b) {
     const Environment& e = env.env(b);
-    for (int32_t k = 0; k < na; ++k) {
-      const int64_t r = int64_t{b} * na + k;
-      proposal_boxes_[r] =
-          ProjectProposal(e.state(), e.current_item(), samples_.data() + r * kProposalDim);
-    }
+    if (proposal_offsets_[b + 1] == proposal_offsets_[b]) return;
+    for (int32_t k = 0; k < na; ++k)
+      proposal_boxes_[row(b, k)] = ProjectProposal(
+          e.state(), e.current_item(), samples_.data() + (int64_t{b} * na + k) * kProposalDim);
   });
   PACKTREE_RETURN_IF_ERROR(env.AdmitCandidates(proposal_boxes_.data(), proposal_offsets_.data(),
                                                CandidateSource::kProposer, admit_results_.data(),
                                                dry_run));
-  const int64_t rows = int64_t{n} * na;
+  const int64_t rows = proposal_offsets_[n];
   counts->sampled += rows;
   for (int64_t r = 0; r < rows; ++r) {
     counts->feasible +=

@@ -26,9 +26,18 @@ Status Trainer::Rollout() {
   replay_->Clear();
   proposal_counts_ = {};
   const bool open = proposals_open();
+  last_step_first_ = -1;
   for (int32_t t = 0; t < config_.horizon; ++t) {
-    PACKTREE_RETURN_IF_ERROR(
-        DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true, &proposal_counts_));
+    if (t == 0 && decision_ready_) {
+      // The last rollout resolved this decision (its leaves are admitted): only the second pass
+      // runs again, with the updated parameters.
+      act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
+                          values_.data(), false);
+    } else {
+      PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true,
+                                              &proposal_counts_, /*rollout=*/true));
+    }
+    decision_ready_ = false;
     const model::BatchObservation& obs = env_->observation();
     for (int32_t b = 0; b < n; ++b) {
       const int32_t c0 = obs.cand_offsets[b], nc = obs.cand_offsets[b + 1] - c0;
@@ -58,23 +67,26 @@ Status Trainer::Rollout() {
       }
     }
     // The append runs inside the step's parallel loop (ReplayBuffer::AppendAndStep).
-    PACKTREE_RETURN_IF_ERROR(replay_
-                                 ->AppendAndStep(*env_, actions_.data(), values_.data(),
-                                                 chosen_log_probs_.data(),
-                                                 heuristic_actions_.data())
-                                 .status());
+    PACKTREE_ASSIGN_OR_RETURN(
+        last_step_first_,
+        replay_->AppendAndStep(*env_, actions_.data(), values_.data(), chosen_log_probs_.data(),
+                               heuristic_actions_.data()));
     for (int32_t b = 0; b < n; ++b)
       if (env_->dones()[b]) slot_actions_[b].clear();
-    for (const auto& f : env_->TakeFinished()) {
-      finished_utilization_.push_back(f.utilization);
-      replay_->AddEpisode(
-          {f.episode_id, config_.seed, f.utilization, f.num_packed, f.episode_return});
-      ++episodes_;
-    }
+    RecordFinished();
   }
-  // Bootstrap values of the states after the horizon.
-  act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
-                      last_values_.data(), false);
+  // Bootstrap values of the states after the horizon. Scheme none: the next decision is resolved
+  // first (its proposals, and the ends they reveal mark the last steps done), and its second pass
+  // gives the values.
+  if (diffusion_only_) {
+    PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true,
+                                            &proposal_counts_, /*rollout=*/true));
+    std::copy_n(values_.begin(), n, last_values_.begin());
+    decision_ready_ = true;
+  } else {
+    act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
+                        last_values_.data(), false);
+  }
   progress_.env_steps += int64_t{n} * config_.horizon;
   if (proposer_) {
     const ProposalCounts& c = proposal_counts_;
@@ -120,8 +132,17 @@ void Trainer::ComputeAdvantages() {
     advantages_[i] = static_cast<float>((advantages_[i] - mean) * inv);
 }
 
+void Trainer::RecordFinished() {
+  for (const auto& f : env_->TakeFinished()) {
+    finished_utilization_.push_back(f.utilization);
+    replay_->AddEpisode(
+        {f.episode_id, config_.seed, f.utilization, f.num_packed, f.episode_return});
+    ++episodes_;
+  }
+}
+
 Status Trainer::DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_when_closed,
-                               ProposalCounts* counts) {
+                               ProposalCounts* counts, bool rollout) {
   act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
                       values_.data(), false);
   if (!proposer_ || (!proposals_open() && !test_when_closed)) return Status::Ok();
@@ -129,6 +150,31 @@ Status Trainer::DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_
   // over all leaves decides (docs/diffusion.md).
   PACKTREE_RETURN_IF_ERROR(Propose(env, seed, !proposals_open(), counts));
   if (!proposals_open()) return Status::Ok();
+  // Scheme none: a slot whose item got no leaf ends its episode there; reset, it shows the first
+  // item of its next episode, which gets its own first pass and proposals (the other slots keep
+  // theirs). On an empty container every projected sample is admissible, so one more round ends
+  // it; the bound only guards against a broken generator.
+  for (int round = 0; diffusion_only_; ++round) {
+    PACKTREE_ASSIGN_OR_RETURN(const int32_t ended, env.EndWithoutLeaves(slot_mask_.data()));
+    if (ended == 0) break;
+    if (round == 8)
+      return FailedPrecondition("the proposer had no admissible placement for " +
+                                std::to_string(ended) +
+                                " first items of fresh episodes, 8 times in a row");
+    if (rollout) {
+      for (int32_t b = 0; b < env.size(); ++b) {
+        if (!slot_mask_[b]) continue;
+        // The end belongs to the slot's last stored step (an episode reset in this call has none).
+        if (round == 0 && last_step_first_ >= 0) replay_->MarkDone(last_step_first_ + b);
+        slot_actions_[b].clear();
+      }
+      RecordFinished();
+    }
+    env.Observe();
+    act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
+                        values_.data(), false);
+    PACKTREE_RETURN_IF_ERROR(Propose(env, seed, false, counts, slot_mask_.data()));
+  }
   env.Observe();
   act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
                       values_.data(), false);

@@ -31,6 +31,17 @@ Status Trainer::SaveTo(const std::string& path) {
   const int32_t n = config_.num_envs;
   for (int32_t b = 0; b < n; ++b) c.slot_episodes.push_back((env_->episode_id(b) - b) / n);
   c.slot_actions = slot_actions_;
+  if (decision_ready_) {  // scheme none: the next decision's leaves are already admitted
+    for (int32_t b = 0; b < n; ++b) {
+      const CandidateSet& leaves = env_->env(b).candidates();
+      std::vector<int32_t>& list = c.slot_actions[b];
+      list.insert(list.end(), {rollout::kPendingLeaves, leaves.n, 0, 0, 0, 0});
+      for (int32_t i = 0; i < leaves.n; ++i) {
+        const Box3 p = leaves.placement(i);
+        list.insert(list.end(), {p.x, p.y, p.z, p.l, p.w, p.h});
+      }
+    }
+  }
   const auto ms = [](double seconds) { return static_cast<int64_t>(seconds * 1000.0); };
   c.wall_ms = ms(progress_.wall_seconds);
   c.rollout_ms = ms(progress_.rollout_seconds);
@@ -75,9 +86,19 @@ Status Trainer::Resume(const std::string& path) {
   progress_.split_since_seconds = c.split_since_ms / 1000.0;
   proposals_from_update_ = c.proposals_from_update;
   progress_.proposals_joined = proposals_open();
-  // With the proposer, each slot's list holds the placements made (6 integers a step).
-  return proposer_ ? env_->RestorePlacements(c.slot_episodes, slot_actions_)
-                   : env_->Restore(c.slot_episodes, slot_actions_);
+  // With the proposer, each slot's list holds the placements made (6 integers a step), and under
+  // scheme none the leaves of the decision in flight (a kPendingLeaves record and its leaves).
+  if (!proposer_) return env_->Restore(c.slot_episodes, slot_actions_);
+  PACKTREE_RETURN_IF_ERROR(env_->RestorePlacements(c.slot_episodes, slot_actions_));
+  decision_ready_ = false;
+  for (auto& list : slot_actions_)
+    for (size_t k = 0; k < list.size(); k += 6)
+      if (list[k] == rollout::kPendingLeaves) {
+        list.resize(k);
+        decision_ready_ = true;
+        break;
+      }
+  return Status::Ok();
 }
 
 Status Trainer::RestoreLog(const std::string& path) {

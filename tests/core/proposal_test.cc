@@ -2,7 +2,9 @@
 // through normalised units; the projection picks the nearest allowed orientation, rounds and
 // clamps the corner into the bin and drops the item to its landing height; non-finite samples
 // still give a placement in the bin. The proposal room (capacity.max_proposals) leaves the
-// scheme's leaves exactly as without it, and a dry-run admission keeps nothing.
+// scheme's leaves exactly as without it, and a dry-run admission keeps nothing. Scheme none (the
+// diffusion-only arm): random proposals are the only leaves, every placement passes the
+// independent checker, and an item with no admitted proposal ends the episode.
 #include "core/proposal.h"
 
 #include <gtest/gtest.h>
@@ -12,7 +14,10 @@
 
 #include "core/candidates.h"
 #include "core/environment.h"
+#include "core/evaluate.h"
 #include "core/item_source.h"
+#include "core/random.h"
+#include "tests/core/checker.h"
 #include "tests/core/test_helpers.h"
 
 namespace packtree {
@@ -20,6 +25,8 @@ namespace {
 
 using testing_helpers::PlaceAll;
 using testing_helpers::SmallSetting;
+using testing::Checker;
+using testing::StepCheck;
 
 TEST(Proposal, EveryFeasiblePlacementRoundTrips) {
   for (int orientations : {1, 2, 6}) {
@@ -115,6 +122,66 @@ TEST(Proposal, ProposalRoomLeavesTheSchemesLeavesUnchanged) {
     ASSERT_TRUE(a.Step(0).ok());
     ASSERT_TRUE(b.Step(0).ok());
   }
+}
+
+TEST(Proposal, SchemeNoneShowsNoLeafAndEndsWithoutAnAdmittedProposal) {
+  for (StabilityRule rule : {StabilityRule::kNone, StabilityRule::kPctMassflow}) {
+    for (int orientations : {2, 6}) {
+      Setting s = SmallSetting(rule, orientations);
+      ASSERT_TRUE(ApplyOverride(s, "scheme=none").ok());
+      ReserveProposalRoom(8, &s);
+      Rng rng(17, static_cast<uint64_t>(orientations));
+      for (uint64_t seq = 0; seq < 20; ++seq) {
+        const ItemSequence items = *GenerateSequence(s, 5, seq);
+        Environment env(s);
+        ASSERT_TRUE(env.Reset(items, seq).ok());
+        Checker checker(s, items);
+        int steps = 0;
+        while (!env.done()) {
+          ASSERT_EQ(env.candidates().n, 0);  // shown without leaves
+          ASSERT_EQ(env.phase(), EnvPhase::kShowing);
+          float sample[kProposalDim];
+          std::vector<Box3> offers;
+          for (int k = 0; k < 8; ++k) {
+            for (float& v : sample) v = static_cast<float>(2 * rng.NextDouble() - 1);
+            offers.push_back(ProjectProposal(env.state(), env.current_item(), sample));
+          }
+          ASSERT_TRUE(env.AdmitCandidates(offers.data(), 8).ok());
+          if (env.candidates().n == 0) {
+            EXPECT_TRUE(env.EndWithoutLeaves());
+            break;
+          }
+          EXPECT_FALSE(env.EndWithoutLeaves());  // a no-op with leaves
+          const int32_t pick = static_cast<int32_t>(rng.Below(env.candidates().n));
+          const Box3 p = env.candidates().placement(pick);
+          EXPECT_EQ(env.candidates().source[pick],
+                    static_cast<uint8_t>(CandidateSource::kProposer));
+          const StepCheck check = checker.Place(p);
+          ASSERT_TRUE(check.ok()) << "sequence " << seq << " step " << steps;
+          ASSERT_TRUE(env.Step(pick).ok());
+          ++steps;
+        }
+        EXPECT_TRUE(env.done());
+        checker.CheckUtilization(env.utilization());
+        EXPECT_TRUE(checker.report().ok());
+        EXPECT_GT(steps, 0);  // the empty bin admits any projected sample
+      }
+    }
+  }
+  // RunEpisode ends the episode at a policy's "no placement" (Decision::none()).
+  struct NoPlacement final : Policy {
+    std::string name() const override { return "none"; }
+    Decision Decide(const Environment&, Rng&) override { return {}; }
+    std::unique_ptr<Policy> Clone() const override { return std::make_unique<NoPlacement>(); }
+  } none;
+  Setting s = SmallSetting(StabilityRule::kPctMassflow, 2);
+  ASSERT_TRUE(ApplyOverride(s, "scheme=none").ok());
+  Environment env(s);
+  auto r = RunEpisode(env, none, *GenerateSequence(s, 5, 0), 1, true);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->num_packed, 0);
+  EXPECT_TRUE(env.done());
+  EXPECT_FALSE(ApplyOverride(s, "scheme=nothing").ok());
 }
 
 }  // namespace

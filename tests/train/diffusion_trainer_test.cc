@@ -13,6 +13,7 @@
 #include "core/evaluate.h"
 #include "model/checkpoint.h"
 #include "model/network_policy.h"
+#include "rollout/env_batch.h"
 #include "tests/train/trainer_test_util.h"
 #include "train/config.h"
 #include "train/replay_io.h"
@@ -163,6 +164,90 @@ TEST(DiffusionTrainer, CheckpointPlaysWithItsProposals) {
   EXPECT_TRUE(said);
 }
 
+// The diffusion-only arm (scheme none): every leaf is a proposal from the first update, an
+// episode ends at the first item with no admitted proposal (the end shows at the next decision,
+// after the step was stored: the stored step is marked done), the replay verifies, the run is the
+// same with 1 or 2 threads, and a resume from a checkpoint taken with the next decision's leaves
+// already admitted continues bit for bit.
+TrainConfig DiffusionOnlyConfig() {
+  TrainConfig c = ProposerConfig();
+  c.warm_updates = 0;
+  EXPECT_TRUE(c.Apply("setting.scheme=none").ok());
+  return c;
+}
+
+TEST(DiffusionTrainer, DiffusionOnlyRunsVerifiesAndResumes) {
+  TrainOptions o;
+  o.out_dir = Dir("diffusion_only");
+  std::vector<TrainProgress> seen;
+  o.on_progress = [&](const TrainProgress& p) { seen.push_back(p); };
+  auto r = Train(DiffusionOnlyConfig(), o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_EQ(seen.size(), 6u);
+  for (const TrainProgress& p : seen) {
+    EXPECT_TRUE(p.proposals_joined);
+    EXPECT_EQ(p.proposal_picked, 1.0);  // there is nothing else to pick
+  }
+  auto ck = model::LoadCheckpoint(r->last_checkpoint);
+  ASSERT_TRUE(ck.ok()) << ck.status().message();
+  EXPECT_EQ(ck->proposals_from_update, 0);
+  auto data = ReadReplay(r->replay_file);
+  ASSERT_TRUE(data.ok()) << data.status().message();
+  ASSERT_FALSE(data->cand_source.empty());
+  for (uint8_t source : data->cand_source)
+    ASSERT_EQ(source, static_cast<uint8_t>(CandidateSource::kProposer));
+  int64_t ends = 0;
+  for (uint8_t d : data->done) ends += d;
+  EXPECT_GT(ends, 0);  // episodes ended through the proposals' end rule
+  auto verified = VerifyReplay(*data);
+  ASSERT_TRUE(verified.ok()) << verified.status().message();
+  EXPECT_TRUE(verified->ok) << verified->first_mismatch;
+  EXPECT_GT(verified->episodes_checked, 0);
+
+  TrainConfig one = DiffusionOnlyConfig();
+  one.threads = 1;
+  TrainOptions o1;
+  o1.out_dir = Dir("diffusion_only_t1");
+  auto a = Train(one, o1);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  EXPECT_EQ(LogWithoutTimes(a->log_csv), LogWithoutTimes(r->log_csv));
+  EXPECT_TRUE(RawBytes(model::LoadCheckpoint(a->last_checkpoint)->params) == RawBytes(ck->params));
+
+  TrainConfig first = DiffusionOnlyConfig();
+  first.steps = 8 * 8 * 4;
+  TrainOptions p1;
+  p1.out_dir = Dir("diffusion_only_part");
+  auto part = Train(first, p1);
+  ASSERT_TRUE(part.ok()) << part.status().message();
+  // The checkpoint holds the next decision's leaves after each slot's placements.
+  auto cp = model::LoadCheckpoint(part->last_checkpoint);
+  ASSERT_TRUE(cp.ok());
+  int pending = 0;
+  for (const auto& list : cp->slot_actions)
+    for (size_t k = 0; k < list.size(); k += 6) pending += list[k] == rollout::kPendingLeaves;
+  EXPECT_EQ(pending, 8);
+  TrainOptions p2;
+  p2.out_dir = Dir("diffusion_only_part");
+  p2.resume = part->last_checkpoint;
+  auto rest = Train(DiffusionOnlyConfig(), p2);
+  ASSERT_TRUE(rest.ok()) << rest.status().message();
+  EXPECT_EQ(LogWithoutTimes(rest->log_csv), LogWithoutTimes(r->log_csv));
+  EXPECT_TRUE(RawBytes(model::LoadCheckpoint(rest->last_checkpoint)->params) ==
+              RawBytes(ck->params));
+
+  // The checkpoint plays under scheme none: every placement is a proposal, and an episode ends
+  // when none is admitted.
+  Setting s = *NamedSetting("pct-s1");
+  ASSERT_TRUE(ApplyOverride(s, "scheme=none").ok());
+  auto policy = model::LoadNetworkPolicy(r->last_checkpoint, s);
+  ASSERT_TRUE(policy.ok()) << policy.status().message();
+  Environment env(s);
+  auto ep = RunEpisode(env, **policy, *GenerateSequence(s, 1, 0), 1, true);
+  ASSERT_TRUE(ep.ok()) << ep.status().message();
+  EXPECT_GT(ep->num_packed, 0);
+  EXPECT_TRUE(env.done());
+}
+
 TEST(DiffusionTrainer, ConfigErrorsNameTheField) {
   TrainConfig c = ProposerConfig();
   c.diffusion_target = "best";
@@ -176,6 +261,13 @@ TEST(DiffusionTrainer, ConfigErrorsNameTheField) {
   c = ProposerConfig();
   c.diffusion_join = -1;
   EXPECT_NE(c.Validate().message().find("diffusion_join"), std::string::npos);
+  c = DiffusionOnlyConfig();
+  EXPECT_TRUE(c.Validate().ok());
+  c.warm_updates = 2;  // a warm start imitates a heuristic among scheme leaves: there are none
+  EXPECT_NE(c.Validate().message().find("warm_updates"), std::string::npos);
+  c = DiffusionOnlyConfig();
+  c.diffusion_samples = 0;
+  EXPECT_NE(c.Validate().message().find("diffusion_samples"), std::string::npos);
   c = ProposerConfig();
   ASSERT_TRUE(c.Apply("diffusion_condition=joint").ok());
   ASSERT_TRUE(c.Apply("diffusion_target=taken").ok());

@@ -90,12 +90,20 @@ class Trainer {
   // One decision's network passes over env's observation into log_probs_ and values_: the first
   // pass; with the proposer, its proposals (admitted once joined; before that tested only, and
   // only when test_when_closed) and the second pass over all leaves.
+  // Scheme none: slots whose item got no leaf end their episode, are reset and propose again
+  // (their first item); with `rollout`, each such end marks the slot's last stored step done and
+  // records the episode (RecordFinished).
   Status DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_when_closed,
-                        ProposalCounts* counts);
+                        ProposalCounts* counts, bool rollout = false);
+  // The episodes env_ finished since the last call: the log's utilizations and the replay's
+  // episode records.
+  void RecordFinished();
   // Samples the denoiser on act_model_'s last Forward (over env's observation), projects every
   // sample and offers it to env's slots (dry_run: tested only), counting into `counts`; the
   // generator of slot b is seeded from (seed, its episode id, its item index).
-  Status Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts);
+  // mask (optional, (B)): only the slots with mask[b] propose.
+  Status Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts,
+                 const uint8_t* mask = nullptr);
   // The denoiser's loss gradient on minibatch positions idx[0..k) into `grads` (accumulate),
   // scaled for a minibatch of `total`; returns the chunk's weighted loss sum.
   double DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int32_t total, float* grads);
@@ -138,7 +146,15 @@ class Trainer {
   bool proposer_ = false;
   int64_t proposals_from_update_ = -1;  // the update after which proposals joined (-1: not yet)
   bool proposals_open() const { return proposals_from_update_ >= 0; }
-  int32_t epoch_ = 0;  // the update's epoch (the denoiser's noise stream)
+  // Scheme none (the diffusion-only arm): the episode end follows the admission
+  // (EnvBatch::EndWithoutLeaves), a slot that ends there is reset and proposes again, and the
+  // rollout resolves its last decision before the bootstrap (decision_ready_: the next rollout
+  // starts from those leaves; a checkpoint stores them, docs/diffusion.md).
+  bool diffusion_only_ = false;
+  bool decision_ready_ = false;
+  std::vector<uint8_t> slot_mask_;  // (B) slots that ended at an admission
+  int64_t last_step_first_ = -1;    // replay index of the last step's slot 0 (-1: none yet)
+  int32_t epoch_ = 0;               // the update's epoch (the denoiser's noise stream)
   ProposalCounts proposal_counts_;
   std::vector<float> samples_;
   std::vector<Box3> proposal_boxes_;

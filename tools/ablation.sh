@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The diffusion ablations of docs/learned_results.md ("Diffusion ablations"), one run after another,
+# resumable: a run with a checkpoint_last.h5 and no `done` file continues (--resume); a finished run
+# is skipped. Every run has a fixed step budget (so load on a shared machine cannot change its
+# result), chosen as 10 minutes of that arm's training throughput on a quiet machine
+# (docs/benchmarks.md): EMS only 10,900 steps/s -> 6.5 M steps; EMS + 16 proposals 4,100 steps/s
+# -> 2.5 M steps. After training: `eval` of the best checkpoint on 2,000 test sequences of seeds 1
+# and 2 (test_seed1.json, test_seed2.json).
+#   tools/ablation.sh BIN OUT RUN...      RUN = arm:setting:seed, arm one of
+#     ems     (3) w/o SW-GAN and diffusion: today's EMS-only policy
+#     full    (1) SW-GAN + diffusion, union of EMS leaves and 16 proposals
+#     dfonly  (4) diffusion only: no heuristic candidates (scheme=none)
+#     plain   (2) w/o SW-GAN: plain attention (encoder=gat, no distance penalty), diffusion on its hbar
+# Each step is logged with its time in OUT/queue.log.
+set -uo pipefail
+bin=$1 out=$2; shift 2
+cfg=$(cd "$(dirname "$0")/.." && pwd)/models/pct-s1.json
+mkdir -p "$out"
+log() { echo "$(date -u +%FT%TZ) $*" >> "$out/queue.log"; }
+for run in "$@"; do
+  IFS=: read -r arm setting seed <<< "$run"
+  name=$arm-$setting-seed$seed dir=$out/$arm-$setting-seed$seed
+  [ -f "$dir/done" ] && continue
+  case $arm in
+    ems) extra=(); steps=6500000 ;;
+    full) extra=(--set diffusion_samples=16); steps=2500000 ;;
+    dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=2500000 ;;
+    plain) extra=(--set diffusion_samples=16 --set encoder=gat); steps=2500000 ;;
+    *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain)" >&2; exit 2 ;;
+  esac
+  evalset=(--set capacity.max_candidates=50)
+  [ "$arm" = dfonly ] && evalset+=(--set scheme=none)
+  resume=()
+  [ -f "$dir/checkpoint_last.h5" ] && resume=(--resume "$dir/checkpoint_last.h5")
+  log "start $name ${resume[*]}"
+  if ! nice -n 5 "$bin" train --config "$cfg" --setting "$setting" --set seed="$seed" "${extra[@]}" \
+       --steps $steps --minutes 0 --out "$dir" --test-count 0 "${resume[@]}" >> "$dir.train.log" 2>&1; then
+    log "FAILED $name (see $dir.train.log)"; continue
+  fi
+  for s in 1 2; do
+    nice -n 5 "$bin" eval --setting "$setting" --policy "$dir/checkpoint_best.h5" --count 2000 --seed $s \
+      "${evalset[@]}" --json > "$dir/test_seed$s.json" 2> "$dir/eval$s.err" ||
+      log "FAILED eval $name seed $s"
+  done
+  touch "$dir/done"; log "done $name"
+done
