@@ -206,6 +206,55 @@ cv::Mat RenderEpisode(const Size3& bin, const std::vector<Box3>& placements,
   return img;
 }
 
+cv::Mat RenderDecision(const Size3& bin, const std::vector<Box3>& placements,
+                       const std::vector<Leaf>& leaves, const std::string& caption) {
+  cv::Mat img = RenderEpisode(bin, placements, caption);
+  const PanelLayout lay(bin);
+  const auto px = [](const cv::Point2d& p) {
+    return cv::Point(int(std::lround(p.x)), int(std::lround(p.y)));
+  };
+  // Footprints: the scheme's first, the proposals over them, the chosen one last and filled.
+  for (int pass = 0; pass < 3; ++pass)
+    for (const Leaf& leaf : leaves) {
+      if ((pass == 2) != leaf.chosen || (pass == 1) != (leaf.proposal && !leaf.chosen)) continue;
+      const Box3& b = leaf.box;
+      const cv::Point p1 = px(lay.Top(b.x, b.y2())), q = px(lay.Top(b.x2(), b.y));
+      const cv::Point p2(q.x - 1, q.y - 1);
+      if (leaf.chosen) {
+        cv::rectangle(img, p1, p2, S(kChosenLeafColor), cv::FILLED);
+      } else {
+        cv::rectangle(img, p1, p2, S(leaf.proposal ? kProposalLeafColor : kSchemeLeafColor), 2);
+      }
+    }
+  for (const Leaf& leaf : leaves) {
+    if (!leaf.chosen) continue;
+    const Box3& b = leaf.box;
+    const double xs[2] = {double(b.x), double(b.x2())}, ys[2] = {double(b.y), double(b.y2())},
+                 zs[2] = {double(b.z), double(b.z2())};
+    for (int axis = 0; axis < 3; ++axis)  // the 12 edges: 4 along each axis
+      for (int u = 0; u < 2; ++u)
+        for (int v = 0; v < 2; ++v) {
+          double a[3], e[3];
+          const int i = (axis + 1) % 3, j = (axis + 2) % 3;
+          const double* c[3] = {xs, ys, zs};
+          a[axis] = c[axis][0];
+          e[axis] = c[axis][1];
+          a[i] = e[i] = c[i][u];
+          a[j] = e[j] = c[j][v];
+          cv::line(img, px(lay.Iso(a[0], a[1], a[2])), px(lay.Iso(e[0], e[1], e[2])),
+                   S(kChosenLeafColor), 2, cv::LINE_AA);
+        }
+  }
+  int proposals = 0;
+  for (const Leaf& leaf : leaves) proposals += leaf.proposal;
+  const std::string legend = "blue: " + std::to_string(leaves.size() - proposals) +
+                             " scheme leaves, orange: " + std::to_string(proposals) +
+                             " proposals, green: chosen";
+  cv::putText(img, legend, cv::Point(kPanelWidth - 475, kTopTop + kTopSize + 40),
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+  return img;
+}
+
 cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
                     const std::string& caption) {
   cv::Mat img(kPanelHeight, kPanelWidth, CV_8UC3, S(kBackground));

@@ -62,6 +62,21 @@ struct PosedBox {
 cv::Mat RenderPosed(const Size3& bin, const std::vector<PosedBox>& boxes,
                     const std::string& caption);
 
+// One decision: RenderEpisode's panel of the boxes packed so far, with the leaves offered for the
+// next item drawn over the top view as footprints (the scheme's in blue, the diffusion proposer's
+// in orange, the chosen one filled green) and the chosen leaf as a green wireframe in the
+// isometric view. Leaves must lie in the bin.
+struct Leaf {
+  Box3 box;
+  bool proposal = false;
+  bool chosen = false;
+};
+inline const cv::Vec3b kSchemeLeafColor{200, 110, 30};   // BGR blue
+inline const cv::Vec3b kProposalLeafColor{0, 140, 255};  // BGR orange
+inline const cv::Vec3b kChosenLeafColor{60, 170, 60};    // BGR green
+cv::Mat RenderDecision(const Size3& bin, const std::vector<Box3>& placements,
+                       const std::vector<Leaf>& leaves, const std::string& caption);
+
 // Panels side by side ((kPanelWidth * n) x kPanelHeight).
 cv::Mat RenderSheet(const std::vector<cv::Mat>& panels);
 

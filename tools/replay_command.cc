@@ -25,6 +25,7 @@ namespace {
 struct ReplayOptions {
   std::string file, out;
   int64_t episode = -1;
+  int64_t step = -1;  // render: the decision at this step, with its leaves
   bool json = false;
 };
 
@@ -244,18 +245,45 @@ int Render(const ReplayOptions& o) {
   if (ts.empty())
     return Fail(
         NotFound("replay " + o.file + ": no transitions of episode " + std::to_string(o.episode)));
+  const auto outside = [&](int64_t t, const char* what) {
+    return Fail(DataLoss("replay " + o.file + ": episode " + std::to_string(o.episode) + " step " +
+                         std::to_string(d.step[t]) + ": " + what + " lies outside the bin"));
+  };
   std::vector<Box3> boxes;
+  int64_t decision = -1;  // the transition of --step
   for (int64_t t : ts) {
-    if (!InsideBin(d.placement[t], d.bin))
-      return Fail(DataLoss("replay " + o.file + ": episode " + std::to_string(o.episode) +
-                           " step " + std::to_string(d.step[t]) + " lies outside the bin"));
+    if (d.step[t] == o.step) {
+      decision = t;
+      break;
+    }
+    if (!InsideBin(d.placement[t], d.bin)) return outside(t, "the placement");
     boxes.push_back(d.placement[t]);
   }
-  const cv::Mat panel =
-      render::RenderEpisode(d.bin, boxes, render::EpisodeCaption(o.episode, d.bin, boxes));
+  cv::Mat panel;
+  if (o.step < 0) {
+    panel = render::RenderEpisode(d.bin, boxes, render::EpisodeCaption(o.episode, d.bin, boxes));
+  } else {
+    if (decision < 0)
+      return Fail(NotFound("replay " + o.file + ": episode " + std::to_string(o.episode) +
+                           " has no stored step " + std::to_string(o.step)));
+    std::vector<render::Leaf> leaves;
+    for (int32_t i = 0; i < d.num_candidates[decision]; ++i) {
+      const int64_t row = d.cand_begin[decision] + i;
+      const Box3 b = d.candidate(row);
+      if (!InsideBin(b, d.bin)) return outside(decision, "a leaf");
+      leaves.push_back({b, d.cand_source[row] != static_cast<uint8_t>(CandidateSource::kScheme),
+                        i == d.action[decision]});
+    }
+    panel = render::RenderDecision(d.bin, boxes, leaves,
+                                   "episode " + std::to_string(o.episode) + " step " +
+                                       std::to_string(o.step) + ": " +
+                                       std::to_string(boxes.size()) + " boxes packed, " +
+                                       std::to_string(leaves.size()) + " leaves for the next item");
+  }
   if (!cv::imwrite(o.out, panel)) return Fail(IoError("cannot write " + o.out));
-  std::printf("wrote %s (episode %lld, %zu boxes)\n", o.out.c_str(),
-              static_cast<long long>(o.episode), boxes.size());
+  std::printf("wrote %s (episode %lld, %zu boxes%s)\n", o.out.c_str(),
+              static_cast<long long>(o.episode), boxes.size(),
+              o.step >= 0 ? ", the leaves of the next decision" : "");
   return 0;
 #else
   return Fail(FailedPrecondition(
@@ -285,6 +313,9 @@ void AddReplayCommand(CLI::App& app, std::function<int()>& run) {
   render->add_option("file", o->file, "Replay file (HDF5)")->required();
   render->add_option("--episode", o->episode, "Episode id")->required();
   render->add_option("--out", o->out, "Output image (.png)")->required();
+  render->add_option("--step", o->step,
+                     "Draw the decision at this step: its leaves (scheme blue, proposals orange) "
+                     "and the chosen one (green)");
   render->callback([o, &run] { run = [o] { return Render(*o); }; });
 }
 

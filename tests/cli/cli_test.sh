@@ -150,6 +150,20 @@ expect_ok eval --setting pct-s1 --policy "$tmp/diffusion/checkpoint_last.h5" --c
 expect_ok bench decide --setting pct-s1 --proposals 4 --episodes 1 --json
 expect_fail "diffusion_target" train --setting pct-s1 --set diffusion_samples=4 \
   --set diffusion_target=best --steps 64 --out "$tmp/never_diffusion"
+# One stored decision drawn with its leaves (the replay keeps the last update's transitions).
+expect_ok replay render "$tmp/diffusion/replay.h5" --episode 8 --step 0 --out "$tmp/decision.png"
+expect_fail "has no stored step 999" replay render "$tmp/diffusion/replay.h5" --episode 8 \
+  --step 999 --out "$tmp/never.png"
+# Diffusion only (scheme none): trains with no scheme leaf at all, evaluates, and refuses a warm start.
+expect_ok train --setting pct-s1 --set setting.scheme=none --set diffusion_samples=4 \
+  --set diffusion_steps=20 --set diffusion_sample_steps=4 --set warm_updates=0 --set num_envs=8 \
+  --set horizon=8 --set minibatch=32 --set dim=16 --set val_sequences=8 --set val_every=2 \
+  --steps 256 --test-count 0 --out "$tmp/diffusion_only"
+expect_ok eval --setting pct-s1 --set scheme=none --policy "$tmp/diffusion_only/checkpoint_last.h5" \
+  --count 5 --json
+expect_ok replay verify "$tmp/diffusion_only/replay.h5"
+expect_fail "warm_updates" train --setting pct-s1 --set setting.scheme=none \
+  --set diffusion_samples=4 --set warm_updates=3 --steps 64 --out "$tmp/never_diffusion"
 
 if [ -f "$src/../shared/data/zhao2021/cut2.csv" ]; then
   expect_ok eval --setting zhao-cut2 --sequences "$src/../shared/data/zhao2021/cut2.csv" --first 1 --count 50

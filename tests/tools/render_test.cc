@@ -56,6 +56,23 @@ TEST(Render, TopViewShowsTheHeightMap) {
   EXPECT_NE(HeightColor(8, 10), HeightColor(5, 10));
 }
 
+TEST(Render, DecisionColoursSchemeLeavesProposalsAndTheChoice) {
+  const Size3 bin{10, 10, 10};
+  const std::vector<Box3> packed = {{0, 0, 0, 5, 5, 5}};
+  const std::vector<Leaf> leaves = {{{5, 0, 0, 3, 3, 2}, false, false},  // a scheme leaf
+                                    {{0, 6, 0, 4, 4, 2}, true, false},   // a proposal
+                                    {{6, 6, 0, 4, 4, 3}, true, true}};   // the chosen proposal
+  const cv::Mat img = RenderDecision(bin, packed, leaves, "decision");
+  const PanelLayout lay(bin);
+  // Outlines 2 px wide on the footprints' edges; the chosen footprint is filled.
+  EXPECT_EQ(At(img, lay.Top(6.5, 0.0) + cv::Point2d(0, -1)), kSchemeLeafColor);
+  EXPECT_EQ(At(img, lay.Top(2.0, 10.0) + cv::Point2d(0, 1)), kProposalLeafColor);
+  EXPECT_EQ(At(img, lay.Top(8.0, 8.0)), kChosenLeafColor);
+  // Inside a non-chosen footprint the height map shows through.
+  EXPECT_EQ(At(img, lay.Top(2.0, 8.0)), HeightColor(0, 10));
+  EXPECT_EQ(At(img, lay.Top(2.5, 2.5)), HeightColor(5, 10));
+}
+
 TEST(Render, CaptionCountsItemsAndUtilization) {
   // 125 + 80 + 12 = 217 of 1000.
   EXPECT_EQ(EpisodeCaption(7, kBin, kBoxes), "seq 7: 3 items, utilization 21.7%");
