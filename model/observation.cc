@@ -1,5 +1,6 @@
 #include "model/observation.h"
 
+#include <algorithm>
 #include <cstring>
 
 namespace packtree::model {
@@ -52,6 +53,45 @@ void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
   obs->item_features.resize(int64_t{n} * kItemFeatures);
   obs->item_node.resize(n);
   obs->positions.resize((boxes + cands + n) * 3);
+}
+
+void SliceObservation(const BatchObservation& src, int32_t first, int32_t count,
+                      BatchObservation* dst) {
+  PACKTREE_CHECK(first >= 0 && count >= 0 && first + count <= src.num_states);
+  PACKTREE_CHECK(dst->cand_dim == src.cand_dim);
+  PACKTREE_CHECK(static_cast<int32_t>(dst->node_offsets.size()) >= count + 1);
+  const int32_t n0 = src.node_offsets[first], b0 = src.box_offsets[first],
+                c0 = src.cand_offsets[first];
+  const int32_t nodes = src.node_offsets[first + count] - n0;
+  const int32_t boxes = src.box_offsets[first + count] - b0;
+  const int32_t cands = src.cand_offsets[first + count] - c0;
+  PACKTREE_CHECK(static_cast<int64_t>(dst->box_node.size()) >= boxes &&
+                 static_cast<int64_t>(dst->cand_node.size()) >= cands &&
+                 static_cast<int64_t>(dst->positions.size()) >= int64_t{nodes} * 3);
+  for (int32_t b = 0; b <= count; ++b) {
+    dst->node_offsets[b] = src.node_offsets[first + b] - n0;
+    dst->box_offsets[b] = src.box_offsets[first + b] - b0;
+    dst->cand_offsets[b] = src.cand_offsets[first + b] - c0;
+  }
+  const auto copy = [](const auto& from, int64_t begin, int64_t n, auto& to) {
+    std::copy_n(from.begin() + begin, n, to.begin());
+  };
+  copy(src.box_features, int64_t{b0} * kBoxFeatures, int64_t{boxes} * kBoxFeatures,
+       dst->box_features);
+  copy(src.cand_features, int64_t{c0} * src.cand_dim, int64_t{cands} * src.cand_dim,
+       dst->cand_features);
+  if (!src.cand_source.empty() && !dst->cand_source.empty())
+    copy(src.cand_source, c0, cands, dst->cand_source);
+  copy(src.item_features, int64_t{first} * kItemFeatures, int64_t{count} * kItemFeatures,
+       dst->item_features);
+  copy(src.positions, int64_t{n0} * 3, int64_t{nodes} * 3, dst->positions);
+  for (int32_t i = 0; i < boxes; ++i) dst->box_node[i] = src.box_node[b0 + i] - n0;
+  for (int32_t i = 0; i < cands; ++i) dst->cand_node[i] = src.cand_node[c0 + i] - n0;
+  for (int32_t b = 0; b < count; ++b) dst->item_node[b] = src.item_node[first + b] - n0;
+  dst->num_states = count;
+  dst->num_nodes = nodes;
+  dst->num_boxes = boxes;
+  dst->num_candidates = cands;
 }
 
 void LayoutObservation(int32_t n, const int32_t* num_boxes, const int32_t* num_candidates,

@@ -71,5 +71,10 @@ void WriteStateRows(const Size3& bin, int32_t b, const StateView& state, BatchOb
 // (a Setting's capacity.max_leaves()), with cand_dim columns per candidate row.
 void AllocateObservation(int32_t n, int32_t max_boxes, int32_t max_candidates,
                          BatchObservation* obs, int32_t cand_dim = kCandFeatures);
+// States [first, first + count) of src as a batch of their own in dst (rows copied, offsets and
+// node rows rebased), so that a batch can be split over several models; each state's rows are
+// the same bytes as in src. dst must be allocated for count states of src's sizes (checked).
+void SliceObservation(const BatchObservation& src, int32_t first, int32_t count,
+                      BatchObservation* dst);
 
 }  // namespace packtree::model

@@ -53,6 +53,7 @@ Status Trainer::Setup() {
   const int32_t max_minibatch =
       config_.algorithm == "a2c" ? static_cast<int32_t>(transitions) : config_.minibatch;
   const int32_t chunk_states = std::min(kGradChunk, max_minibatch);
+  decision_chunk_ = std::min(16, chunk_states);
   lanes_.resize(threads_);
   for (Lane& lane : lanes_) {
     lane.model = std::make_unique<PolicyModel>(spec, setting_, chunk_states, true);

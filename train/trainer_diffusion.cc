@@ -11,15 +11,15 @@
 
 namespace packtree::train::internal {
 
-Status Trainer::Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts,
+void Trainer::SeedProposalRngs(const rollout::EnvBatch& env, uint64_t seed) {
+  for (int32_t b = 0; b < env.size(); ++b)
+    proposal_rngs_[b].Seed(EpisodeSeed(seed, env.episode_id(b)),
+                           kProposalStream + static_cast<uint64_t>(env.env(b).item_index()));
+}
+
+Status Trainer::Propose(rollout::EnvBatch& env, bool dry_run, ProposalCounts* counts,
                         const uint8_t* mask) {
   const int32_t n = env.size(), na = act_model_->spec().denoiser->samples;
-  for (int32_t b = 0; b < n; ++b) {
-    const Environment& e = env.env(b);
-    proposal_rngs_[b].Seed(EpisodeSeed(seed, env.episode_id(b)),
-                           kProposalStream + static_cast<uint64_t>(e.item_index()));
-  }
-  act_model_->SampleDenoiser(act_model_->store().data(), proposal_rngs_.data(), samples_.data());
   // A masked-out slot offers nothing (its rows are sampled, not projected).
   proposal_offsets_[0] = 0;
   for (int32_t b = 0; b < n; ++b)

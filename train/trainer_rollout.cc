@@ -1,8 +1,12 @@
 // The trainer's rollout side: one iteration of every slot into the replay buffer, GAE advantages
 // and returns, and the greedy validation on its fixed set.
+#include <oneapi/tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
+#include "core/proposal.h"
 #include "train/internal/trainer_impl.h"
 
 namespace packtree::train::internal {
@@ -31,8 +35,7 @@ Status Trainer::Rollout() {
     if (t == 0 && decision_ready_) {
       // The last rollout resolved this decision (its leaves are admitted): only the second pass
       // runs again, with the updated parameters.
-      act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
-                          values_.data(), false);
+      DecisionForward(env_->observation(), values_.data());
     } else {
       PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true,
                                               &proposal_counts_, /*rollout=*/true));
@@ -84,8 +87,7 @@ Status Trainer::Rollout() {
     std::copy_n(values_.begin(), n, last_values_.begin());
     decision_ready_ = true;
   } else {
-    act_model_->Forward(act_model_->store().data(), env_->observation(), log_probs_.data(),
-                        last_values_.data(), false);
+    DecisionForward(env_->observation(), last_values_.data());
   }
   progress_.env_steps += int64_t{n} * config_.horizon;
   if (proposer_) {
@@ -143,12 +145,13 @@ void Trainer::RecordFinished() {
 
 Status Trainer::DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_when_closed,
                                ProposalCounts* counts, bool rollout) {
-  act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
-                      values_.data(), false);
-  if (!proposer_ || (!proposals_open() && !test_when_closed)) return Status::Ok();
+  const bool propose = proposer_ && (proposals_open() || test_when_closed);
+  if (propose) SeedProposalRngs(env, seed);
+  DecisionForward(env.observation(), values_.data(), propose ? proposal_rngs_.data() : nullptr);
+  if (!propose) return Status::Ok();
   // The first pass's hbar conditions the denoiser; with the proposals joined, the second pass
   // over all leaves decides (docs/diffusion.md).
-  PACKTREE_RETURN_IF_ERROR(Propose(env, seed, !proposals_open(), counts));
+  PACKTREE_RETURN_IF_ERROR(Propose(env, !proposals_open(), counts));
   if (!proposals_open()) return Status::Ok();
   // Scheme none: a slot whose item got no leaf ends its episode there; reset, it shows the first
   // item of its next episode, which gets its own first pass and proposals (the other slots keep
@@ -171,14 +174,37 @@ Status Trainer::DecisionPasses(rollout::EnvBatch& env, uint64_t seed, bool test_
       RecordFinished();
     }
     env.Observe();
-    act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
-                        values_.data(), false);
-    PACKTREE_RETURN_IF_ERROR(Propose(env, seed, false, counts, slot_mask_.data()));
+    SeedProposalRngs(env, seed);
+    DecisionForward(env.observation(), values_.data(), proposal_rngs_.data(), slot_mask_.data());
+    PACKTREE_RETURN_IF_ERROR(Propose(env, false, counts, slot_mask_.data()));
   }
   env.Observe();
-  act_model_->Forward(act_model_->store().data(), env.observation(), log_probs_.data(),
-                      values_.data(), false);
+  DecisionForward(env.observation(), values_.data());
   return Status::Ok();
+}
+
+void Trainer::DecisionForward(const model::BatchObservation& obs, float* values, Rng* rngs,
+                              const uint8_t* mask) {
+  const int32_t n = obs.num_states, chunk = decision_chunk_;
+  const int32_t chunks = (n + chunk - 1) / chunk;
+  const int64_t per_state = rngs ? int64_t{act_model_->spec().denoiser->samples} * kProposalDim : 0;
+  const float* params = act_model_->store().data();
+  const int lanes = std::min<int>(threads_, chunks);
+  std::atomic<int32_t> next{0};
+  // Chunks go to whichever lane is free; a chunk's results depend on its states only.
+  tbb::parallel_for(0, lanes, [&](int lane_id) {
+    Lane& lane = lanes_[lane_id];
+    for (int32_t c; (c = next.fetch_add(1, std::memory_order_relaxed)) < chunks;) {
+      const int32_t first = c * chunk, count = std::min(chunk, n - first);
+      if (mask && std::none_of(mask + first, mask + first + count, [](uint8_t m) { return m; }))
+        continue;
+      model::SliceObservation(obs, first, count, &lane.obs);
+      lane.model->Forward(params, lane.obs, log_probs_.data() + obs.cand_offsets[first],
+                          values + first, false);
+      if (rngs)
+        lane.model->SampleDenoiser(params, rngs + first, samples_.data() + first * per_state);
+    }
+  });
 }
 
 StatusOr<double> Trainer::Validate() {

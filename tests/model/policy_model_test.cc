@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -142,6 +144,64 @@ TEST(PolicyModel, TheDenoiserSamplesOnTheModelsHbar) {
   std::vector<float> ancestral(rows * 6);
   m.SampleDenoiser(m.store().data(), rngs4.data(), ancestral.data(), 0);
   EXPECT_NE(ancestral, out);
+}
+
+// A batch split into slices (SliceObservation) and run on another model gives every state's
+// log-probabilities, value, hbar and denoiser samples bit for bit as the whole batch does: what
+// lets the trainer spread one decision's passes over threads without changing a run.
+TEST(PolicyModel, SlicesOfABatchGiveTheSameBitsAsTheWholeBatch) {
+  const Setting s = *NamedSetting("pct-s1");
+  constexpr int32_t kStates = 7;
+  std::vector<std::unique_ptr<Environment>> envs;
+  int32_t nb[kStates], nc[kStates];
+  for (int32_t k = 0; k < kStates; ++k) {
+    envs.push_back(std::make_unique<Environment>(s));
+    PACKTREE_CHECK(envs[k]->Reset(*GenerateSequence(s, 2, k), 5 + k).ok());
+    for (int step = 0; step < 2 * k && !envs[k]->done(); ++step)
+      PACKTREE_CHECK(envs[k]->Step(step % envs[k]->candidates().n).ok());
+    nb[k] = envs[k]->num_packed();
+    nc[k] = envs[k]->candidates().n;
+  }
+  BatchObservation whole, part;
+  AllocateObservation(kStates, s.capacity.max_items, s.capacity.max_candidates, &whole,
+                      kCandFeaturesWithOrigin);
+  AllocateObservation(3, s.capacity.max_items, s.capacity.max_candidates, &part,
+                      kCandFeaturesWithOrigin);
+  LayoutObservation(kStates, nb, nc, &whole);
+  for (int32_t k = 0; k < kStates; ++k) WriteStateRows(s.bin, k, View(*envs[k]), &whole);
+  ModelSpec spec;
+  spec.denoiser.emplace();
+  spec.cand_features = kCandFeaturesWithOrigin;
+  spec.denoiser->samples = 4;
+  spec.denoiser->steps = 20;
+  spec.denoiser->sample_steps = 5;
+  PolicyModel big(spec, s, kStates, false), small(spec, s, 3, false);
+  Rng init(13);
+  big.Init(init, big.store().data());
+  const float* params = big.store().data();
+  const int dim = spec.dim, na = spec.denoiser->samples;
+  std::vector<float> lp(whole.num_candidates), v(kStates), samples(kStates * na * 6);
+  big.Forward(params, whole, lp.data(), v.data(), false);
+  const std::vector<float> hbar(big.hbar(), big.hbar() + kStates * dim);
+  std::vector<Rng> rngs;
+  for (int32_t k = 0; k < kStates; ++k) rngs.emplace_back(9, k);
+  big.SampleDenoiser(params, rngs.data(), samples.data());
+
+  std::vector<float> lp2(whole.num_candidates), v2(kStates), hbar2(kStates * dim),
+      samples2(kStates * na * 6);
+  for (int32_t first : {0, 3, 5}) {
+    const int32_t count = std::min<int32_t>(3, kStates - first) - (first == 3 ? 1 : 0);
+    SliceObservation(whole, first, count, &part);
+    small.Forward(params, part, lp2.data() + whole.cand_offsets[first], v2.data() + first, false);
+    std::copy_n(small.hbar(), count * dim, hbar2.begin() + int64_t{first} * dim);
+    std::vector<Rng> r;
+    for (int32_t k = first; k < first + count; ++k) r.emplace_back(9, k);
+    small.SampleDenoiser(params, r.data(), samples2.data() + int64_t{first} * na * 6);
+  }
+  EXPECT_EQ(std::memcmp(lp.data(), lp2.data(), lp.size() * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(v.data(), v2.data(), v.size() * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(hbar.data(), hbar2.data(), hbar.size() * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(samples.data(), samples2.data(), samples.size() * sizeof(float)), 0);
 }
 
 TEST(PolicyModel, GreedyCandidateIsTheFirstHighest) {

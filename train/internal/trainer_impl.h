@@ -101,8 +101,18 @@ class Trainer {
   // Samples the denoiser on act_model_'s last Forward (over env's observation), projects every
   // sample and offers it to env's slots (dry_run: tested only), counting into `counts`; the
   // generator of slot b is seeded from (seed, its episode id, its item index).
-  // mask (optional, (B)): only the slots with mask[b] propose.
-  Status Propose(rollout::EnvBatch& env, uint64_t seed, bool dry_run, ProposalCounts* counts,
+  // One network pass over obs on the lanes' models, in fixed chunks of decision_chunk_ states
+  // whatever the thread count (each state's results are the bits of a whole-batch Forward:
+  // tests/model/policy_model_test.cc): log_probs_ and `values`; with `rngs` ((B) generators),
+  // each state's denoiser samples into samples_. mask (optional, (B)): chunks without a masked
+  // state are skipped (their rows keep what they held).
+  void DecisionForward(const model::BatchObservation& obs, float* values, Rng* rngs = nullptr,
+                       const uint8_t* mask = nullptr);
+  // Seeds slot b's proposal generator from (seed, its episode id, its item index).
+  void SeedProposalRngs(const rollout::EnvBatch& env, uint64_t seed);
+  // Projects the samples_ of the last DecisionForward and offers them to env's slots (dry_run:
+  // tested only), counting into `counts`. mask (optional, (B)): only the slots with mask[b].
+  Status Propose(rollout::EnvBatch& env, bool dry_run, ProposalCounts* counts,
                  const uint8_t* mask = nullptr);
   // The denoiser's loss gradient on minibatch positions idx[0..k) into `grads` (accumulate),
   // scaled for a minibatch of `total`; returns the chunk's weighted loss sum.
@@ -153,6 +163,7 @@ class Trainer {
   bool diffusion_only_ = false;
   bool decision_ready_ = false;
   std::vector<uint8_t> slot_mask_;  // (B) slots that ended at an admission
+  int32_t decision_chunk_ = 16;     // states per chunk of DecisionForward
   int64_t last_step_first_ = -1;    // replay index of the last step's slot 0 (-1: none yet)
   int32_t epoch_ = 0;               // the update's epoch (the denoiser's noise stream)
   ProposalCounts proposal_counts_;
