@@ -29,14 +29,18 @@ option(PACKTREE_BUILD_DEPLOY "Build deploy/ (the robot cell: each unit of deploy
 # The physics verifier (physics/, docs/physics.md) needs Bullet: AUTO builds it when Bullet is found.
 set(PACKTREE_BUILD_PHYSICS AUTO CACHE STRING "Build physics/ (the Bullet verifier): AUTO, ON or OFF")
 set_property(CACHE PACKTREE_BUILD_PHYSICS PROPERTY STRINGS AUTO ON OFF)
-option(PACKTREE_BUILD_PYTHON "Build the Python module (python/; not there yet)" OFF)
+# The Python module (python/, docs/python.md): AUTO builds it when Debian's Python 3.11 with its
+# headers and pybind11 are found, train/ is built and no sanitizer or fuzzer build is asked for.
+get_property(python_option_type CACHE PACKTREE_BUILD_PYTHON PROPERTY TYPE)
+if(python_option_type STREQUAL "BOOL")  # a build folder from when it was an OFF-only option
+  unset(PACKTREE_BUILD_PYTHON CACHE)
+endif()
+set(PACKTREE_BUILD_PYTHON AUTO CACHE STRING "Build the Python module (python/): AUTO, ON or OFF")
+set_property(CACHE PACKTREE_BUILD_PYTHON PROPERTY STRINGS AUTO ON OFF)
 # OpenCV draws the PNGs: training curves (train/plot.cc) and `packtree render` (tools/render.cc).
 # Without it the trainer skips the curve PNG with a message (the CSV log is still written) and
 # `packtree render` / `packtree plot` fail with a message.
 option(PACKTREE_WITH_OPENCV "Draw PNGs (training curves, packtree render) with OpenCV" ON)
-if(PACKTREE_BUILD_PYTHON AND NOT EXISTS ${PROJECT_SOURCE_DIR}/python/CMakeLists.txt)
-  message(FATAL_ERROR "PACKTREE_BUILD_PYTHON: there is no python/ module yet")
-endif()
 
 if(PACKTREE_NATIVE)
   add_compile_options(-march=native)
@@ -98,7 +102,11 @@ endif()
 if(PACKTREE_BUILD_TOOLS)
   add_subdirectory(tools)
 endif()
-if(PACKTREE_BUILD_PYTHON)
+if(PACKTREE_BUILD_PYTHON STREQUAL "ON" AND NOT PACKTREE_BUILD_TRAIN)
+  message(FATAL_ERROR "PACKTREE_BUILD_PYTHON=ON needs PACKTREE_BUILD_TRAIN (replay files)")
+endif()
+if(PACKTREE_BUILD_PYTHON STREQUAL "ON" OR (PACKTREE_BUILD_PYTHON STREQUAL "AUTO" AND
+   PACKTREE_BUILD_TRAIN AND PACKTREE_SANITIZE STREQUAL "" AND NOT PACKTREE_BUILD_FUZZERS))
   add_subdirectory(python)
 endif()
 

@@ -3,4 +3,5 @@ packtree_add_library(rollout
   SOURCES
     env_batch.cc
     batch_policy.cc
+    evaluation.cc
   DEPS packtree::model packtree::core TBB::tbb)

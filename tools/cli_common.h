@@ -10,6 +10,7 @@
 #include "core/policy.h"
 #include "core/setting.h"
 #include "core/status.h"
+#include "rollout/evaluation.h"
 
 namespace packtree::cli {
 
@@ -19,10 +20,8 @@ int Fail(const Status& status);
 // The named setting with every --set key=value override applied: packtree::ResolveSetting
 // (core/setting.h), found from this namespace unqualified.
 
-// "heuristic:NAME" or a checkpoint FILE.h5; `notes` (optional) receives the checkpoint's
-// differences from `setting` (model::LoadNetworkPolicy).
-StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
-                                             std::vector<std::string>* notes = nullptr);
+// "heuristic:NAME" or a checkpoint FILE.h5 (rollout/evaluation.h, shared with the Python module).
+using rollout::MakePolicy;
 
 // A progress bar with ETA on stderr, drawn only when stderr is a terminal.
 class Progress {

@@ -7,17 +7,13 @@
 #include <string>
 #include <vector>
 
+#include "rollout/evaluation.h"
+
 namespace packtree::cli {
 
-struct EvalOptions {
-  std::string setting, policy, sequences, dump;
-  std::string density = "file";  // a sequence file's densities: "file" or "setting"
-  std::vector<std::string> overrides;
-  int64_t first = 0, count = -1;
-  uint64_t seed = 1;
-  int threads = 0;
+// The evaluation's options (rollout::EvalRequest, shared with the Python module) and the output's.
+struct EvalOptions : rollout::EvalRequest {
   bool json = false;
-  bool end_on_fallback = false;
 };
 void AddEvalCommand(CLI::App& app, std::function<int()>& run);
 int RunEval(const EvalOptions& options);

@@ -2,8 +2,6 @@
 
 #include <cstdio>
 
-#include "core/heuristics.h"
-#include "model/network_policy.h"
 #include "tools/cli_common.h"
 
 namespace packtree::cli {
@@ -11,15 +9,6 @@ namespace packtree::cli {
 int Fail(const Status& status) {
   std::fprintf(stderr, "packtree: %s\n", status.message().c_str());
   return 1;
-}
-
-StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Setting& setting,
-                                             std::vector<std::string>* notes) {
-  const std::string prefix = "heuristic:";
-  if (spec.rfind(prefix, 0) == 0) return MakeHeuristic(spec.substr(prefix.size()), setting);
-  if (spec.size() > 3 && spec.substr(spec.size() - 3) == ".h5")
-    return model::LoadNetworkPolicy(spec, setting, notes);
-  return InvalidArgument("policy '" + spec + "' must be heuristic:NAME or a checkpoint FILE.h5");
 }
 
 Progress::Progress(std::string label, int64_t total)

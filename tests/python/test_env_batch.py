@@ -1,0 +1,173 @@
+"""packtree.EnvBatch: the same observations as the C++ engine, zero-copy views, the GIL released
+while stepping, and errors that raise instead of crashing."""
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import packtree
+from conftest import model_path
+
+OBS_KEYS = [("node_offsets", np.int32), ("box_offsets", np.int32), ("cand_offsets", np.int32),
+            ("box_features", np.float32), ("box_node", np.int32), ("cand_features", np.float32),
+            ("cand_node", np.int32), ("cand_source", np.uint8), ("item_features", np.float32),
+            ("item_node", np.int32), ("positions", np.float32)]
+
+
+def rule_actions(observation, step):
+    """obs_dump.cc's action rule: (7 b + 3 step) mod the slot's number of candidates."""
+    counts = packtree.num_candidates(observation)
+    slots = np.arange(len(counts))
+    return ((7 * slots + 3 * step) % counts).astype(np.int32)
+
+
+def run_rule(setting, num_envs, seed, steps, threads=1):
+    env = packtree.EnvBatch(packtree.Setting(setting), num_envs, seed, threads)
+    observation, _ = env.reset()
+    finished_ids, finished_uti = [], []
+    for k in range(steps):
+        observation, rewards, dones, finished = env.step(rule_actions(observation, k))
+        finished_ids += list(finished["episode_id"])
+        finished_uti += list(finished["utilization"])
+    return env, observation, rewards, dones, finished_ids, finished_uti
+
+
+def read_dump(folder, name, dtype, cols=None):
+    a = np.fromfile(os.path.join(folder, name + ".bin"), dtype=dtype)
+    return a.reshape(-1, cols) if cols else a
+
+
+@pytest.mark.parametrize("setting", ["pct-s1", "pct-s2"])
+def test_observations_equal_the_cpp_engine(setting, obs_dump, tmp_path):
+    num_envs, seed, steps = 24, 5, 70  # 70 steps: every slot finishes episodes (auto-reset)
+    ckpt = model_path("pct-s1.h5")
+    args = [obs_dump, setting, str(num_envs), str(seed), str(steps), str(tmp_path)]
+    subprocess.run(args + ([ckpt] if setting == "pct-s1" else []), check=True)
+    env, obs, rewards, dones, ids, uti = run_rule(setting, num_envs, seed, steps)
+    assert obs["box_features"].shape[0] > num_envs  # real content, not empty states
+    for key, dtype in OBS_KEYS:
+        expected = read_dump(tmp_path, key, dtype)
+        np.testing.assert_array_equal(obs[key].reshape(-1), expected, err_msg=key)
+    np.testing.assert_array_equal(rewards, read_dump(tmp_path, "rewards", np.float32))
+    np.testing.assert_array_equal(dones, read_dump(tmp_path, "dones", np.uint8).astype(bool))
+    assert len(ids) > num_envs
+    np.testing.assert_array_equal(ids, read_dump(tmp_path, "finished_episode_id", np.int64))
+    np.testing.assert_array_equal(uti, read_dump(tmp_path, "finished_utilization", np.float64))
+    if setting == "pct-s1":
+        # load_policy(...).act on the batch = NetworkPolicy::Decide on each slot alone.
+        policy = packtree.load_policy(ckpt)
+        expected = read_dump(tmp_path, "policy_actions", np.int32)
+        np.testing.assert_array_equal(policy.act(obs), expected)
+
+
+def test_results_do_not_depend_on_threads():
+    one = run_rule("pct-s1", 32, 9, 40, threads=1)
+    two = run_rule("pct-s1", 32, 9, 40, threads=2)
+    for key, _ in OBS_KEYS:
+        np.testing.assert_array_equal(one[1][key], two[1][key], err_msg=key)
+    assert one[4] == two[4] and one[5] == two[5]
+
+
+def test_observation_arrays_are_views_on_the_engine_buffers():
+    env = packtree.EnvBatch(packtree.Setting("pct-s1"), 8, 1, 1)
+    first, _ = env.reset()
+    observation, rewards, dones, _ = env.step(rule_actions(first, 0))
+    for key in ["box_features", "cand_features", "cand_offsets", "item_features"]:
+        assert observation[key].ctypes.data == env._buffer_address(key), key
+        assert np.shares_memory(first[key], observation[key]), key  # the same buffer each step
+        assert not observation[key].flags.writeable and not observation[key].flags.owndata
+    assert rewards.ctypes.data == env._buffer_address("rewards")
+    assert dones.ctypes.data == env._buffer_address("dones")
+    # The view sees the engine's next write (valid until the next step, as documented).
+    before = observation["item_features"].copy()
+    for k in range(1, 5):
+        env.step(rule_actions(env.observation(), k))
+    assert not np.array_equal(before, observation["item_features"])
+    with pytest.raises(ValueError):
+        observation["box_features"][0, 0] = 1.0
+
+
+def test_views_keep_the_memory_alive_after_close():
+    env = packtree.EnvBatch(packtree.Setting("pct-s1"), 4, 1, 1)
+    observation, _ = env.reset()
+    expected = observation["cand_features"].copy()
+    env.close()
+    del env
+    np.testing.assert_array_equal(observation["cand_features"], expected)
+
+
+def test_the_gil_is_released_while_stepping():
+    env = packtree.EnvBatch(packtree.Setting("pct-s2"), 2048, 1, 1)
+    observation, _ = env.reset()
+    counter = [0]
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            counter[0] += 1
+
+    # With a long switch interval the counting thread runs only when the GIL is released (it
+    # cannot force the main thread to hand it over within the step).
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.5)
+    thread = threading.Thread(target=count)
+    thread.start()
+    try:
+        time.sleep(0.05)  # the main thread waits: the counter starts
+        actions = rule_actions(observation, 0)
+        before = counter[0]
+        env.step(actions)
+        during = counter[0] - before
+    finally:
+        stop.set()
+        sys.setswitchinterval(interval)
+        thread.join()
+    assert during > 0, "no Python code ran while the batch stepped: the GIL was held"
+
+
+def test_bad_actions_raise_and_step_nothing():
+    env = packtree.EnvBatch(packtree.Setting("pct-s1"), 4, 1, 1)
+    observation, _ = env.reset()
+    good = rule_actions(observation, 0)
+    with pytest.raises(packtree.InvalidArgumentError, match=r"actions must have shape \(4,\)"):
+        env.step(good[:3])
+    with pytest.raises(ValueError, match=r"shape \(4,\), not \(2, 2\)"):
+        env.step(good.reshape(2, 2))
+    with pytest.raises(packtree.InvalidArgumentError, match="actions must be integers"):
+        env.step(good.astype(np.float64))
+    bad = good.copy()
+    bad[2] = packtree.num_candidates(observation)[2]
+    with pytest.raises(packtree.OutOfRangeError,
+                       match=r"actions\[2\] = %d is outside slot 2's %d candidates" %
+                       (bad[2], bad[2])):
+        env.step(bad)
+    bad[2] = -1
+    with pytest.raises(IndexError):
+        env.step(bad)
+    assert env.total_steps == 0  # nothing stepped
+    env.step(good)
+    assert env.total_steps == 4
+
+
+def test_calls_in_the_wrong_state_raise():
+    env = packtree.EnvBatch(packtree.Setting("pct-s1"), 2)
+    with pytest.raises(packtree.FailedPreconditionError, match="before reset"):
+        env.step(np.zeros(2, np.int32))
+    env.reset()
+    env.close()
+    assert env.closed
+    with pytest.raises(packtree.FailedPreconditionError, match=r"EnvBatch.step after close\(\)"):
+        env.step(np.zeros(2, np.int32))
+    with pytest.raises(packtree.Error):
+        env.reset()
+    with pytest.raises(packtree.InvalidArgumentError, match="num_envs must be positive"):
+        packtree.EnvBatch(packtree.Setting("pct-s1"), 0)
+    with pytest.raises(packtree.InvalidArgumentError, match="threads must be >= 0"):
+        packtree.EnvBatch(packtree.Setting("pct-s1"), 1, 1, -1)
+    with packtree.EnvBatch(packtree.Setting("pct-s1"), 1) as env:
+        env.reset()
+    assert env.closed
