@@ -102,13 +102,6 @@ endif()
 if(PACKTREE_BUILD_TOOLS)
   add_subdirectory(tools)
 endif()
-if(PACKTREE_BUILD_PYTHON STREQUAL "ON" AND NOT PACKTREE_BUILD_TRAIN)
-  message(FATAL_ERROR "PACKTREE_BUILD_PYTHON=ON needs PACKTREE_BUILD_TRAIN (replay files)")
-endif()
-if(PACKTREE_BUILD_PYTHON STREQUAL "ON" OR (PACKTREE_BUILD_PYTHON STREQUAL "AUTO" AND
-   PACKTREE_BUILD_TRAIN AND PACKTREE_SANITIZE STREQUAL "" AND NOT PACKTREE_BUILD_FUZZERS))
-  add_subdirectory(python)
-endif()
 
 if(PACKTREE_BUILD_TESTS)
   enable_testing()
@@ -130,4 +123,12 @@ endif()
 # Fuzz targets: libFuzzer executables (PACKTREE_BUILD_FUZZERS) or corpus replay tests (label fuzz).
 if(PACKTREE_BUILD_FUZZERS OR PACKTREE_BUILD_TESTS)
   add_subdirectory(tests/fuzz)
+endif()
+# After the tests block: python/ registers its pytest run with ctest (label python).
+if(PACKTREE_BUILD_PYTHON STREQUAL "ON" AND NOT PACKTREE_BUILD_TRAIN)
+  message(FATAL_ERROR "PACKTREE_BUILD_PYTHON=ON needs PACKTREE_BUILD_TRAIN (replay files)")
+endif()
+if(PACKTREE_BUILD_PYTHON STREQUAL "ON" OR (PACKTREE_BUILD_PYTHON STREQUAL "AUTO" AND
+   PACKTREE_BUILD_TRAIN AND PACKTREE_SANITIZE STREQUAL "" AND NOT PACKTREE_BUILD_FUZZERS))
+  add_subdirectory(python)
 endif()

@@ -1,10 +1,11 @@
 // The packtree Python module: exceptions, settings, evaluation (docs/python.md). The batched
 // environment and the policies are in module_env.cc, the files in module_io.cc.
+#include "python/module.h"
+
 #include <pybind11/stl.h>
 
 #include <sstream>
 
-#include "python/module.h"
 #include "rollout/evaluation.h"
 
 namespace packtree::python {
@@ -122,8 +123,8 @@ void BindSetting(py::module_& m) {
 // packtree.evaluate: rollout::Evaluate, the code of `packtree eval`, with the GIL released.
 py::object Evaluate(const py::object& setting, const std::string& policy,
                     const py::object& sequences, const py::object& count, uint64_t seed,
-                    int threads, int64_t first, const std::string& density,
-                    bool end_on_fallback, const py::object& dump) {
+                    int threads, int64_t first, const std::string& density, bool end_on_fallback,
+                    const py::object& dump) {
   rollout::EvalRequest request;
   if (py::isinstance<PySetting>(setting)) {
     const auto& s = setting.cast<const PySetting&>();

@@ -58,7 +58,7 @@ py::array_t<T> Copy(const std::vector<T>& v) {
 }
 
 void BindModule(py::module_& m);  // module.cc: everything below and the rest
-void BindEnv(py::module_& m);  // module_env.cc: EnvBatch, observations, policies
-void BindIo(py::module_& m);   // module_io.cc: sequence / placement CSV, replay files
+void BindEnv(py::module_& m);     // module_env.cc: EnvBatch, observations, policies
+void BindIo(py::module_& m);      // module_io.cc: sequence / placement CSV, replay files
 
 }  // namespace packtree::python

@@ -70,8 +70,10 @@ class PyEnvBatch {
  public:
   PyEnvBatch(const PySetting& setting, int32_t num_envs, uint64_t seed, int threads)
       : setting_(setting), threads_(threads) {
-    if (num_envs <= 0) ThrowInvalidArgument("num_envs must be positive, not " + std::to_string(num_envs));
-    if (threads < 0) ThrowInvalidArgument("threads must be >= 0 (0: all cores), not " + std::to_string(threads));
+    if (num_envs <= 0)
+      ThrowInvalidArgument("num_envs must be positive, not " + std::to_string(num_envs));
+    if (threads < 0)
+      ThrowInvalidArgument("threads must be >= 0 (0: all cores), not " + std::to_string(threads));
     rollout::EnvBatchOptions options;
     options.batch_size = num_envs;
     options.seed = seed;
@@ -203,8 +205,7 @@ class PyPolicy {
     model::Checkpoint ckpt = ValueOrThrow(model::LoadCheckpoint(path));
     model::ModelConfig config = ValueOrThrow(model::ModelConfig::FromJson(ckpt.config_json, path));
     if (setting.is_none()) {
-      setting_ = {config.setting, config.setting_overrides,
-                  ValueOrThrow(config.ResolveSetting())};
+      setting_ = {config.setting, config.setting_overrides, ValueOrThrow(config.ResolveSetting())};
     } else {
       setting_ = setting.cast<PySetting>();
     }
@@ -288,9 +289,10 @@ class PyPolicy {
     Take(d, "cand_offsets", b + 1, 0, &obs_.cand_offsets);
     const int32_t nb = obs_.box_offsets.back(), nc = obs_.cand_offsets.back(),
                   nn = obs_.node_offsets.back();
-    const py::ssize_t cand_dim = d.contains("cand_features") && py::array(d["cand_features"]).ndim() == 2
-                                     ? py::array(d["cand_features"]).shape(1)
-                                     : 0;
+    const py::ssize_t cand_dim =
+        d.contains("cand_features") && py::array(d["cand_features"]).ndim() == 2
+            ? py::array(d["cand_features"]).shape(1)
+            : 0;
     if (cand_dim < spec_.cand_features || cand_dim > model::kCandFeaturesWithOrigin)
       ThrowInvalidArgument("observation['cand_features'] needs " +
                            std::to_string(spec_.cand_features) + " columns for " + path_);
@@ -323,8 +325,8 @@ class PyPolicy {
     obs_.num_nodes = nn;
     obs_.cand_dim = static_cast<int32_t>(cand_dim);
     if (!model_ || model_->max_states() < obs_.num_states)
-      model_ = std::make_unique<model::PolicyModel>(spec_, setting_.setting, obs_.num_states,
-                                                    false);
+      model_ =
+          std::make_unique<model::PolicyModel>(spec_, setting_.setting, obs_.num_states, false);
   }
 
   std::string path_;

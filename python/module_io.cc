@@ -34,7 +34,8 @@ py::dict GroupColumns(const std::vector<int64_t>& ids, const std::vector<Seq>& g
   const auto n = static_cast<py::ssize_t>(rows.size());
   py::dict d;
   d["seq"] = Column<int64_t>(n, [&](py::ssize_t k) { return ids[rows[k].first]; });
-  d["idx"] = Column<int32_t>(n, [&](py::ssize_t k) { return static_cast<int32_t>(rows[k].second); });
+  d["idx"] =
+      Column<int32_t>(n, [&](py::ssize_t k) { return static_cast<int32_t>(rows[k].second); });
   return d;
 }
 
@@ -42,7 +43,9 @@ py::dict SequenceColumns(const SequenceFile& f) {
   py::dict d = GroupColumns(f.ids, f.sequences);
   const auto rows = Rows(f.sequences);
   const auto n = static_cast<py::ssize_t>(rows.size());
-  auto item = [&](py::ssize_t k) -> const Item& { return f.sequences[rows[k].first][rows[k].second]; };
+  auto item = [&](py::ssize_t k) -> const Item& {
+    return f.sequences[rows[k].first][rows[k].second];
+  };
   d["l"] = Column<int32_t>(n, [&](py::ssize_t k) { return item(k).size.l; });
   d["w"] = Column<int32_t>(n, [&](py::ssize_t k) { return item(k).size.w; });
   d["h"] = Column<int32_t>(n, [&](py::ssize_t k) { return item(k).size.h; });
@@ -55,7 +58,9 @@ py::dict PlacementColumns(const PlacementFile& f) {
   py::dict d = GroupColumns(f.ids, f.placements);
   const auto rows = Rows(f.placements);
   const auto n = static_cast<py::ssize_t>(rows.size());
-  auto box = [&](py::ssize_t k) -> const Box3& { return f.placements[rows[k].first][rows[k].second]; };
+  auto box = [&](py::ssize_t k) -> const Box3& {
+    return f.placements[rows[k].first][rows[k].second];
+  };
   d["x"] = Column<int32_t>(n, [&](py::ssize_t k) { return box(k).x; });
   d["y"] = Column<int32_t>(n, [&](py::ssize_t k) { return box(k).y; });
   d["z"] = Column<int32_t>(n, [&](py::ssize_t k) { return box(k).z; });
@@ -198,7 +203,8 @@ py::dict ReplayDict(const train::ReplayData& r) {
 
 void BindIo(py::module_& m) {
   m.def(
-      "read_sequences", [](const std::string& path) { return SequenceColumns(ValueOrThrow(ReadSequenceCsv(path))); },
+      "read_sequences",
+      [](const std::string& path) { return SequenceColumns(ValueOrThrow(ReadSequenceCsv(path))); },
       py::arg("path"),
       "A sequence CSV as columns: seq, idx, l, w, h, density (1 where the file has none) and "
       "has_density.");
@@ -206,7 +212,10 @@ void BindIo(py::module_& m) {
         "Writes columns seq, idx, l, w, h[, density] (rows grouped by seq, idx 0, 1, ...) as a "
         "sequence CSV, atomically.");
   m.def(
-      "read_placements", [](const std::string& path) { return PlacementColumns(ValueOrThrow(ReadPlacementsCsv(path))); },
+      "read_placements",
+      [](const std::string& path) {
+        return PlacementColumns(ValueOrThrow(ReadPlacementsCsv(path)));
+      },
       py::arg("path"), "A placements CSV as columns: seq, idx, x, y, z, l, w, h.");
   m.def("write_placements", &WritePlacements, py::arg("path"), py::arg("columns"),
         "Writes columns seq, idx, x, y, z, l, w, h as a placements CSV, atomically.");

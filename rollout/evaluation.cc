@@ -134,8 +134,7 @@ StatusOr<EvalRun> Evaluate(const EvalRequest& o, const EvalHooks& hooks) {
       }
     });
   });
-  run.wall_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  run.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (int64_t k = 0; k < n; ++k)
     if (!errors[k].ok())
       return Status(errors[k].code(),

@@ -26,15 +26,15 @@ StatusOr<std::unique_ptr<Policy>> MakePolicy(const std::string& spec, const Sett
 
 // What to evaluate: the options of `packtree eval` (tools/eval.cc documents each).
 struct EvalRequest {
-  std::string setting;                     // a named preset
-  std::vector<std::string> overrides;      // key=value, applied in order
+  std::string setting;                 // a named preset
+  std::vector<std::string> overrides;  // key=value, applied in order
   std::string policy = "heuristic:first-fit";
-  std::string sequences;                   // a sequence CSV; empty: generated sequences
-  std::string density = "file";            // a sequence file's densities: "file" or "setting"
-  int64_t first = 0, count = -1;           // count -1: all of the file, or 2000 generated
+  std::string sequences;          // a sequence CSV; empty: generated sequences
+  std::string density = "file";   // a sequence file's densities: "file" or "setting"
+  int64_t first = 0, count = -1;  // count -1: all of the file, or 2000 generated
   uint64_t seed = 1;
-  int threads = 0;                         // 0: all cores
-  std::string dump;                        // a placements CSV to write ("" : none)
+  int threads = 0;   // 0: all cores
+  std::string dump;  // a placements CSV to write ("" : none)
   bool end_on_fallback = false;
 };
 
@@ -48,7 +48,7 @@ struct EvalRun {
 };
 
 struct EvalHooks {
-  std::function<void(const std::string&)> note;             // a note for the user (stderr)
+  std::function<void(const std::string&)> note;               // a note for the user (stderr)
   std::function<void(int64_t done, int64_t total)> progress;  // from worker threads, serialised
 };
 

@@ -147,7 +147,7 @@ def test_policy_checks_its_observation():
 @pytest.fixture(scope="module")
 def replay_file(tmp_path_factory, cli):
     out = tmp_path_factory.mktemp("train")
-    code, _, err = cli("train", "--setting", "pct-s1", "--steps", "256", "--out", str(out),
+    code, _, err = cli("train", "--setting", "pct-s1", "--steps", "512", "--out", str(out),
                        "--test-count", "0", "--set", "num_envs=8", "--set", "horizon=16",
                        "--set", "threads=1", "--set", "val_sequences=8")
     assert code == 0, err
@@ -161,14 +161,20 @@ def test_replay_reads_the_same_with_h5py(replay_file):
     replay = packtree.read_replay(replay_file)
     assert len(replay["action"]) > 0 and len(replay["cand_x"]) > len(replay["action"])
     assert json.loads(replay["config_json"])["setting"] == "pct-s1"
-    with h5py.File(replay_file, "r") as f:
-        names = []
-        f.visit(names.append)
-        assert names, "an empty HDF5 file"
-        for column in ["action", "reward", "episode_id", "cand_x", "box_density"]:
-            found = [n for n in names if n.split("/")[-1] == column]
-            assert found, (column, names)
-            np.testing.assert_array_equal(f[found[0]][:len(replay[column])], replay[column])
+    assert len(replay["episodes"]["utilization"]) > 0  # finished episodes are recorded
+    with h5py.File(replay_file, "r") as f:  # the layout of docs/replay_format.md
+        for dataset, key in [("transitions/action", "action"), ("transitions/reward", "reward"),
+                             ("transitions/placement", "placement"),
+                             ("transitions/item_size", "item"), ("boxes/x", "box_x"),
+                             ("boxes/density", "box_density"), ("candidates/gap", "cand_gap"),
+                             ("episodes/utilization", None)]:
+            if key is None:
+                np.testing.assert_array_equal(f[dataset][:len(replay["episodes"]["utilization"])],
+                                              replay["episodes"]["utilization"])
+                continue
+            rows = len(replay[key])
+            assert f[dataset].shape[0] >= rows > 0, dataset
+            np.testing.assert_array_equal(f[dataset][:rows], replay[key], err_msg=dataset)
 
 
 def test_a_wrong_interpreter_gets_a_clear_message(tmp_path):

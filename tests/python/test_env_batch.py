@@ -78,10 +78,11 @@ def test_observation_arrays_are_views_on_the_engine_buffers():
     observation, rewards, dones, _ = env.step(rule_actions(first, 0))
     for key in ["box_features", "cand_features", "cand_offsets", "item_features"]:
         assert observation[key].ctypes.data == env._buffer_address(key), key
-        assert np.shares_memory(first[key], observation[key]), key  # the same buffer each step
+        assert first[key].ctypes.data == observation[key].ctypes.data, key  # the same each step
         assert not observation[key].flags.writeable and not observation[key].flags.owndata
     assert rewards.ctypes.data == env._buffer_address("rewards")
     assert dones.ctypes.data == env._buffer_address("dones")
+    assert np.shares_memory(first["cand_features"], observation["cand_features"])
     # The view sees the engine's next write (valid until the next step, as documented).
     before = observation["item_features"].copy()
     for k in range(1, 5):
