@@ -17,7 +17,10 @@ import time
 
 import numpy as np
 
-import packtree
+# The script's folder holds packtree's sources, not the built package: import from PYTHONPATH.
+sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(
+    os.path.abspath(__file__))]
+import packtree  # noqa: E402
 
 
 def bench_python(setting, batch, threads, seconds):

@@ -13,11 +13,14 @@ choice among the candidates.
 """
 import argparse
 import time
+import warnings
 
 import numpy as np
 import torch
 
 import packtree
+
+warnings.filterwarnings("ignore", message="scatter_reduce")  # "in beta" (PyTorch 1.13)
 
 
 class CandidateScorer(torch.nn.Module):

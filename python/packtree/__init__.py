@@ -9,7 +9,12 @@ import os
 import sys
 import sysconfig
 
-from . import _build_info
+try:
+    from . import _build_info
+except ImportError:
+    raise ImportError("this is packtree's source folder (%s), not a built package: import the "
+                      "build's, PYTHONPATH=<build>/python (docs/python.md)" %
+                      os.path.dirname(__file__)) from None
 
 
 def _check_interpreter():
