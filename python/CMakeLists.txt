@@ -26,14 +26,14 @@ set_target_properties(packtree_python PROPERTIES OUTPUT_NAME _packtree
 target_link_libraries(packtree_python PRIVATE packtree::rollout packtree::train packtree::model
                                               packtree::core TBB::tbb)
 target_include_directories(packtree_python PRIVATE ${PROJECT_SOURCE_DIR})
+set(PACKTREE_PYTHON_INSTALL_DIR
+    lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages
+    CACHE STRING "Install folder of the packtree package, relative to CMAKE_INSTALL_PREFIX")
 # Where the interpreter check of __init__.py comes from: the build's interpreter.
 set(PACKTREE_PYTHON_PREFIX ${Python3_STDLIB})
 configure_file(packtree/_build_info.py.in ${package_dir}/_build_info.py @ONLY)
 configure_file(packtree/__init__.py ${package_dir}/__init__.py COPYONLY)
 
-set(PACKTREE_PYTHON_INSTALL_DIR
-    lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages
-    CACHE STRING "Install folder of the packtree package, relative to CMAKE_INSTALL_PREFIX")
 install(TARGETS packtree_python LIBRARY DESTINATION ${PACKTREE_PYTHON_INSTALL_DIR}/packtree)
 install(FILES ${package_dir}/__init__.py ${package_dir}/_build_info.py
         DESTINATION ${PACKTREE_PYTHON_INSTALL_DIR}/packtree)

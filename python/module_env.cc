@@ -221,10 +221,8 @@ class PyPolicy {
     py::array_t<float> log_probs(std::max(obs_.num_candidates, 1)), values(obs_.num_states);
     float* lp = log_probs.mutable_data();
     float* v = values.mutable_data();
-    {
-      py::gil_scoped_release release;
-      model_->Forward(params_.data(), obs_, lp, v, false);
-    }
+    // With the GIL held: the model's buffers and obs_ are this object's, one caller at a time.
+    model_->Forward(params_.data(), obs_, lp, v, false);
     log_probs.resize({obs_.num_candidates});
     return py::make_tuple(log_probs, values);
   }

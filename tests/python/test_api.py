@@ -190,3 +190,15 @@ def test_a_wrong_interpreter_gets_a_clear_message(tmp_path):
                        capture_output=True, text=True, env={"PYTHONPATH": str(tmp_path)})
     assert p.returncode != 0
     assert "ImportError: packtree was built for" in p.stderr and "/elsewhere/lib" in p.stderr
+
+
+def test_cmake_install_gives_an_importable_package(tmp_path):
+    from conftest import BINARY_DIR
+    subprocess.run(["cmake", "--install", BINARY_DIR, "--prefix", str(tmp_path)], check=True,
+                   capture_output=True)
+    site = tmp_path / packtree._build_info.INSTALL_DIR
+    p = subprocess.run([sys.executable, "-c", "import packtree; print(packtree.__file__)"],
+                       cwd=tmp_path, capture_output=True, text=True,
+                       env={"PYTHONPATH": str(site)})
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == str(site / "packtree" / "__init__.py")

@@ -102,7 +102,7 @@ def test_views_keep_the_memory_alive_after_close():
 
 
 def test_the_gil_is_released_while_stepping():
-    env = packtree.EnvBatch(packtree.Setting("pct-s2"), 2048, 1, 1)
+    env = packtree.EnvBatch(packtree.Setting("pct-s2"), 4096, 1, 1)
     observation, _ = env.reset()
     counter = [0]
     stop = threading.Event()
@@ -110,19 +110,24 @@ def test_the_gil_is_released_while_stepping():
     def count():
         while not stop.is_set():
             counter[0] += 1
+            time.sleep(0)  # gives the GIL back at once when the main thread wants it
 
-    # With a long switch interval the counting thread runs only when the GIL is released (it
-    # cannot force the main thread to hand it over within the step).
+    # With a switch interval longer than the test, the counting thread can only run while the
+    # main thread has released the GIL (it never forces a switch), so `during` stays 0 exactly
+    # unless step() releases it. A few steps, in case the machine is too busy to wake it at once.
     interval = sys.getswitchinterval()
-    sys.setswitchinterval(0.5)
+    sys.setswitchinterval(30.0)
     thread = threading.Thread(target=count)
     thread.start()
+    during = 0
     try:
-        time.sleep(0.05)  # the main thread waits: the counter starts
-        actions = rule_actions(observation, 0)
-        before = counter[0]
-        env.step(actions)
-        during = counter[0] - before
+        for k in range(10):
+            actions = rule_actions(observation, k)
+            before = counter[0]
+            observation, _, _, _ = env.step(actions)
+            during += counter[0] - before
+            if during > 100:
+                break
     finally:
         stop.set()
         sys.setswitchinterval(interval)
