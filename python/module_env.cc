@@ -291,7 +291,7 @@ class PyPolicy {
         d.contains("cand_features") && py::array(d["cand_features"]).ndim() == 2
             ? py::array(d["cand_features"]).shape(1)
             : 0;
-    if (cand_dim < spec_.cand_features || cand_dim > model::kCandFeaturesWithOrigin)
+    if (cand_dim != spec_.cand_features)
       ThrowInvalidArgument("observation['cand_features'] needs " +
                            std::to_string(spec_.cand_features) + " columns for " + path_);
     Take(d, "box_features", nb, model::kBoxFeatures, &obs_.box_features);
@@ -313,6 +313,17 @@ class PyPolicy {
       if (nodes != parts)
         ThrowInvalidArgument("observation state " + std::to_string(s) + " has " +
                              std::to_string(nodes) + " nodes, not boxes + candidates + 1");
+      // The network's buffers are sized by the policy's setting (PolicyModel).
+      const Capacities& cap = setting_.setting.capacity;
+      const int32_t boxes = obs_.box_offsets[s + 1] - obs_.box_offsets[s];
+      const int32_t cands = obs_.cand_offsets[s + 1] - obs_.cand_offsets[s];
+      if (boxes > cap.max_items || cands > cap.max_leaves())
+        ThrowInvalidArgument("observation state " + std::to_string(s) + " has " +
+                             std::to_string(boxes) + " boxes and " + std::to_string(cands) +
+                             " candidates, over the policy's setting (capacity.max_items=" +
+                             std::to_string(cap.max_items) + ", " +
+                             std::to_string(cap.max_leaves()) +
+                             " candidates): load_policy(path, setting) with the observation's");
     }
     CheckNodes(obs_.box_node, nn, "box_node");
     CheckNodes(obs_.cand_node, nn, "cand_node");

@@ -139,6 +139,18 @@ def test_policy_checks_its_observation():
     with pytest.raises(packtree.InvalidArgumentError, match=r"cand_node'\]\[0\] = \d+ is not a node"):
         policy.act(broken)
     broken = dict(observation)
+    broken["cand_features"] = np.zeros((len(observation["cand_node"]), 11), np.float32)
+    with pytest.raises(packtree.InvalidArgumentError, match="needs 10 columns"):
+        policy.act(broken)
+    wide = packtree.EnvBatch(packtree.Setting("pct-s1", {"scheme": "fc", "capacity.max_candidates": 100}),
+                            3)
+    wide_obs, _ = wide.reset()
+    assert policy.setting.max_candidates == 50 and packtree.num_candidates(wide_obs).max() > 50
+    with pytest.raises(packtree.InvalidArgumentError, match="over the policy's setting"):
+        policy.act(wide_obs)
+    wide_policy = packtree.load_policy(model_path("pct-s1.h5"), wide.setting)
+    assert wide_policy.act(wide_obs).shape == (3,)
+    broken = dict(observation)
     del broken["positions"]
     with pytest.raises(packtree.InvalidArgumentError, match="observation has no 'positions'"):
         policy.act(broken)
