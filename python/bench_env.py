@@ -25,7 +25,7 @@ import packtree  # noqa: E402
 
 def bench_python(setting, batch, threads, seconds):
     env = packtree.EnvBatch(packtree.Setting(setting), batch, 1, threads)
-    observation, _ = env.reset()
+    observation = env.reset()
     rng = np.random.default_rng(7)
 
     def act(observation):

@@ -80,7 +80,7 @@ class PyEnvBatch {
     engine_ = std::make_shared<Engine>(setting_.setting, options, threads);
   }
 
-  py::tuple Reset() {
+  py::dict Reset() {
     Engine& e = Live("reset");
     Status st;
     {
@@ -90,7 +90,7 @@ class PyEnvBatch {
     }
     ThrowIfError(st);
     reset_ = true;
-    return py::make_tuple(Observation(), Finished());
+    return Observation();
   }
 
   py::tuple Step(const py::array& actions) {
@@ -356,7 +356,7 @@ void BindEnv(py::module_& m) {
       .def(py::init<const PySetting&, int32_t, uint64_t, int>(), py::arg("setting"),
            py::arg("num_envs"), py::arg("seed") = 1, py::arg("threads") = 0)
       .def("reset", &PyEnvBatch::Reset,
-           "Starts episodes 0 .. num_envs-1; returns (observation, finished).")
+           "Starts episodes 0 .. num_envs-1; returns the observation (views).")
       .def("step", &PyEnvBatch::Step, py::arg("actions"),
            "actions: (num_envs) candidate indices. Returns (observation, rewards, dones, "
            "finished); observation, rewards and dones are read-only views on the engine's "

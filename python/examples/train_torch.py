@@ -81,7 +81,7 @@ def sample(logp, obs, greedy):
 def evaluate(setting, act, num_envs, seed):
     """Mean utilization of episodes 0 .. num_envs-1 (the first episode of every slot)."""
     env = packtree.EnvBatch(setting, num_envs, seed, 0)
-    observation, _ = env.reset()
+    observation = env.reset()
     utilization = {}
     while len(utilization) < num_envs:
         observation, _, _, finished = env.step(act(observation))
@@ -106,7 +106,7 @@ def main():
     setting = packtree.Setting(a.setting)
 
     env = packtree.EnvBatch(setting, a.num_envs, a.seed, 0)
-    observation, _ = env.reset()
+    observation = env.reset()
     model = CandidateScorer(observation["cand_features"].shape[1],
                             observation["item_features"].shape[1],
                             observation["box_features"].shape[1])

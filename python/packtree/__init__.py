@@ -74,7 +74,7 @@ def num_candidates(observation):
 
 
 class Env:
-    """One episode at a time with the usual reset/step signature (no gym needed).
+    """One episode at a time with gymnasium's reset/step signature (no gym needed).
 
     It is an EnvBatch of one slot: episodes 0, 1, 2, ... of `seed` play exactly as slot 0 of
     EnvBatch(setting, 1, seed) plays them. The observation is the batch layout with one state
@@ -98,7 +98,7 @@ class Env:
             self._batch.close()
             self.__init__(self.setting, seed)
         if not self._started:
-            observation, _ = self._batch.reset()
+            observation = self._batch.reset()
             self._started = True
         elif self._pending is not None:
             observation, self._pending = self._pending, None
@@ -108,9 +108,10 @@ class Env:
         return _copy(observation), {"episode_id": int(self._batch.episode_ids()[0])}
 
     def step(self, action):
-        """Places candidate `action`; returns (observation, reward, done, info).
+        """Places candidate `action`; returns (observation, reward, terminated, truncated, info).
 
-        On done, info holds the finished episode's episode_id, utilization, num_packed and
+        truncated is always False (an episode ends only by the setting's rule). On terminated,
+        info holds the finished episode's episode_id, utilization, num_packed and
         episode_return, the observation is None (the episode has no next state) and reset()
         returns the next episode's first state.
         """
@@ -124,8 +125,8 @@ class Env:
         if done:
             self._pending = observation
             info = {k: v[0].item() for k, v in finished.items()}
-            return None, reward, True, info
-        return _copy(observation), reward, False, info
+            return None, reward, True, False, info
+        return _copy(observation), reward, False, False, info
 
     def close(self):
         self._batch.close()

@@ -53,7 +53,7 @@ def test_env_plays_the_episodes_of_slot_zero():
     setting = packtree.Setting("pct-s1")
     env = packtree.Env(setting, seed=3)
     batch = packtree.EnvBatch(setting, 1, 3, 1)
-    batch_obs, _ = batch.reset()
+    batch_obs = batch.reset()
     results = []
     for episode in range(2):
         observation, info = env.reset()
@@ -62,7 +62,8 @@ def test_env_plays_the_episodes_of_slot_zero():
         while not done:
             action = int(packtree.num_candidates(observation)[0]) - 1  # the last candidate
             np.testing.assert_array_equal(observation["cand_features"], batch_obs["cand_features"])
-            observation, reward, done, info = env.step(action)
+            observation, reward, done, truncated, info = env.step(action)
+            assert not truncated
             batch_obs, rewards, dones, finished = batch.step(np.array([action], np.int32))
             assert (reward, done) == (rewards[0], dones[0])
             total += reward
@@ -131,7 +132,7 @@ def test_policy_checks_its_observation():
     policy = packtree.load_policy(model_path("pct-s1.h5"))
     assert policy.setting.name == "pct-s1"
     env = packtree.EnvBatch(policy.setting, 3, 1, 1)
-    observation, _ = env.reset()
+    observation = env.reset()
     log_probs, values = policy.forward(observation)
     assert log_probs.shape == (observation["cand_features"].shape[0],) and values.shape == (3,)
     broken = dict(observation)
@@ -144,7 +145,7 @@ def test_policy_checks_its_observation():
         policy.act(broken)
     wide = packtree.EnvBatch(packtree.Setting("pct-s1", {"scheme": "fc", "capacity.max_candidates": 100}),
                             3)
-    wide_obs, _ = wide.reset()
+    wide_obs = wide.reset()
     assert policy.setting.max_candidates == 50 and packtree.num_candidates(wide_obs).max() > 50
     with pytest.raises(packtree.InvalidArgumentError, match="over the policy's setting"):
         policy.act(wide_obs)

@@ -27,7 +27,7 @@ def rule_actions(observation, step):
 
 def run_rule(setting, num_envs, seed, steps, threads=1):
     env = packtree.EnvBatch(packtree.Setting(setting), num_envs, seed, threads)
-    observation, _ = env.reset()
+    observation = env.reset()
     finished_ids, finished_uti = [], []
     for k in range(steps):
         observation, rewards, dones, finished = env.step(rule_actions(observation, k))
@@ -74,7 +74,7 @@ def test_results_do_not_depend_on_threads():
 
 def test_observation_arrays_are_views_on_the_engine_buffers():
     env = packtree.EnvBatch(packtree.Setting("pct-s1"), 8, 1, 1)
-    first, _ = env.reset()
+    first = env.reset()
     observation, rewards, dones, _ = env.step(rule_actions(first, 0))
     for key in ["box_features", "cand_features", "cand_offsets", "item_features"]:
         assert observation[key].ctypes.data == env._buffer_address(key), key
@@ -94,7 +94,7 @@ def test_observation_arrays_are_views_on_the_engine_buffers():
 
 def test_views_keep_the_memory_alive_after_close():
     env = packtree.EnvBatch(packtree.Setting("pct-s1"), 4, 1, 1)
-    observation, _ = env.reset()
+    observation = env.reset()
     expected = observation["cand_features"].copy()
     env.close()
     del env
@@ -103,7 +103,7 @@ def test_views_keep_the_memory_alive_after_close():
 
 def test_the_gil_is_released_while_stepping():
     env = packtree.EnvBatch(packtree.Setting("pct-s2"), 4096, 1, 1)
-    observation, _ = env.reset()
+    observation = env.reset()
     counter = [0]
     stop = threading.Event()
 
@@ -137,7 +137,7 @@ def test_the_gil_is_released_while_stepping():
 
 def test_bad_actions_raise_and_step_nothing():
     env = packtree.EnvBatch(packtree.Setting("pct-s1"), 4, 1, 1)
-    observation, _ = env.reset()
+    observation = env.reset()
     good = rule_actions(observation, 0)
     with pytest.raises(packtree.InvalidArgumentError, match=r"actions must have shape \(4,\)"):
         env.step(good[:3])
