@@ -81,7 +81,9 @@ class PyEnvBatch {
   }
 
   py::dict Reset() {
-    Engine& e = Live("reset");
+    // A reference of our own: close() from another thread while this steps frees nothing.
+    const std::shared_ptr<Engine> keep = Live("reset");
+    Engine& e = *keep;
     Status st;
     {
       Busy busy(this);
@@ -90,11 +92,12 @@ class PyEnvBatch {
     }
     ThrowIfError(st);
     reset_ = true;
-    return Observation();
+    return ObservationViews(e.batch.observation(), Owner(keep));
   }
 
   py::tuple Step(const py::array& actions) {
-    Engine& e = Live("step");
+    const std::shared_ptr<Engine> keep = Live("step");
+    Engine& e = *keep;
     if (!reset_) ThrowStatus(FailedPrecondition("EnvBatch.step before reset()"));
     CheckActions(actions, e);
     Status st;
@@ -105,36 +108,36 @@ class PyEnvBatch {
     }
     ThrowIfError(st);
     const py::ssize_t b = e.batch.size();
-    py::capsule owner = Owner();
+    py::capsule owner = Owner(keep);
     return py::make_tuple(ObservationViews(e.batch.observation(), owner),
                           View(e.batch.rewards(), {b}, owner),
                           ReadOnly(py::array(py::dtype("bool"), std::vector<py::ssize_t>{b},
                                              std::vector<py::ssize_t>{}, e.batch.dones(), owner)),
-                          Finished());
+                          FinishedArrays(e.batch.TakeFinished()));
   }
 
   py::dict Observation() {
-    Engine& e = Live("observation");
-    return ObservationViews(e.batch.observation(), Owner());
+    const std::shared_ptr<Engine> keep = Live("observation");
+    return ObservationViews(keep->batch.observation(), Owner(keep));
   }
 
   void Close() { engine_.reset(); }
   bool closed() const { return engine_ == nullptr; }
-  int32_t size() { return Live("num_envs").batch.size(); }
+  int32_t size() { return Live("num_envs")->batch.size(); }
   py::array_t<int64_t> EpisodeIds() {
-    Engine& e = Live("episode_ids");
+    Engine& e = *Live("episode_ids");
     py::array_t<int64_t> ids(e.batch.size());
     for (int32_t b = 0; b < e.batch.size(); ++b) ids.mutable_at(b) = e.batch.episode_id(b);
     return ids;
   }
-  int64_t total_steps() { return Live("total_steps").batch.total_steps(); }
+  int64_t total_steps() { return Live("total_steps")->batch.total_steps(); }
   const PySetting& setting() const { return setting_; }
   int threads() const { return threads_; }
-  uint64_t seed() { return Live("seed").batch.options().seed; }
+  uint64_t seed() { return Live("seed")->batch.options().seed; }
   // The address of a named engine buffer, for the zero-copy test.
   uintptr_t BufferAddress(const std::string& name) {
-    const model::BatchObservation& o = Live("buffer address").batch.observation();
-    const rollout::EnvBatch& b = engine_->batch;
+    const rollout::EnvBatch& b = Live("buffer address")->batch;
+    const model::BatchObservation& o = b.observation();
     if (name == "box_features") return reinterpret_cast<uintptr_t>(o.box_features.data());
     if (name == "cand_features") return reinterpret_cast<uintptr_t>(o.cand_features.data());
     if (name == "cand_offsets") return reinterpret_cast<uintptr_t>(o.cand_offsets.data());
@@ -156,16 +159,16 @@ class PyEnvBatch {
     PyEnvBatch* env_;
   };
 
-  Engine& Live(const char* what) {
+  const std::shared_ptr<Engine>& Live(const char* what) const {
     if (!engine_)
       ThrowStatus(FailedPrecondition(std::string("EnvBatch.") + what + " after close()"));
-    return *engine_;
+    return engine_;
   }
-  py::capsule Owner() const {
-    return py::capsule(new std::shared_ptr<Engine>(engine_),
+  // The base object of the views: a reference to the engine, dropped with the last view.
+  static py::capsule Owner(const std::shared_ptr<Engine>& engine) {
+    return py::capsule(new std::shared_ptr<Engine>(engine),
                        [](void* p) { delete static_cast<std::shared_ptr<Engine>*>(p); });
   }
-  py::dict Finished() { return FinishedArrays(engine_->batch.TakeFinished()); }
 
   // actions: (B) integers, 0 <= actions[b] < the number of candidates of slot b. Nothing steps
   // when one is wrong.

@@ -177,3 +177,25 @@ def test_calls_in_the_wrong_state_raise():
     with packtree.EnvBatch(packtree.Setting("pct-s1"), 1) as env:
         env.reset()
     assert env.closed
+
+
+def test_close_from_another_thread_while_stepping():
+    env = packtree.EnvBatch(packtree.Setting("pct-s2"), 2048, 1, 1)
+    observation = env.reset()
+    outcome = []
+
+    def step_until_closed():
+        obs = observation
+        try:
+            for k in range(10000):
+                obs, _, _, _ = env.step(rule_actions(obs, k))
+        except packtree.Error as e:
+            outcome.append(e)
+
+    thread = threading.Thread(target=step_until_closed)
+    thread.start()
+    time.sleep(0.2)
+    env.close()  # frees nothing the stepping thread still uses (it holds its own reference)
+    thread.join()
+    assert len(outcome) == 1 and isinstance(outcome[0], packtree.FailedPreconditionError)
+    assert str(outcome[0]) == "EnvBatch.step after close()"
