@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up, build and run every test (docs/reliability.md). Every build uses -Werror
 # (PACKTREE_WERROR: no compiler warning, GCC or clang):
-#   1. Release build, the whole suite (labels core, kernels,
+#   1. Release build, the whole suite (labels core, kernels, python,
 #      rollout, train, tools, cli, fuzz, stress; the stress run is bounded by
 #      PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
 #   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress`;
