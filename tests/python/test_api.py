@@ -215,3 +215,17 @@ def test_cmake_install_gives_an_importable_package(tmp_path):
                        env={"PYTHONPATH": str(site)})
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == str(site / "packtree" / "__init__.py")
+
+
+def test_another_installed_interpreter_is_refused_by_name():
+    import shutil
+    others = [p for p in {shutil.which("python3"), "/root/.pyenv/shims/python3"}
+              if p and os.path.exists(p) and
+              os.path.realpath(p) != os.path.realpath(packtree._build_info.PYTHON_EXECUTABLE)]
+    if not others:
+        pytest.skip("no interpreter other than %s here" % packtree._build_info.PYTHON_EXECUTABLE)
+    site = os.path.dirname(os.path.dirname(packtree.__file__))
+    p = subprocess.run([others[0], "-c", "import packtree"], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": site}, timeout=60)
+    assert p.returncode != 0
+    assert "packtree was built for /usr/bin/python3" in p.stderr, p.stderr
