@@ -6,6 +6,7 @@
 #include <atomic>
 #include <memory>
 
+#include "core/item_source.h"
 #include "model/checkpoint.h"
 #include "model/network_policy.h"
 #include "model/policy_model.h"
@@ -23,10 +24,12 @@ struct Engine {
   Engine(const Setting& setting, const rollout::EnvBatchOptions& options, int threads)
       : batch(setting, options),
         arena(threads > 0 ? threads : tbb::task_arena::automatic),
-        actions(options.batch_size) {}
+        actions(options.batch_size),
+        items(options.batch_size) {}
   rollout::EnvBatch batch;
   tbb::task_arena arena;
   std::vector<int32_t> actions;  // (B) the validated actions of the step in flight
+  std::vector<Item> items;       // (B) the validated items of the arrival in flight (online)
 };
 
 // The keys of an observation dict and the engine buffer each one views (docs/python.md).
@@ -68,7 +71,7 @@ py::dict FinishedArrays(const std::vector<rollout::EpisodeStats>& f) {
 
 class PyEnvBatch {
  public:
-  PyEnvBatch(const PySetting& setting, int32_t num_envs, uint64_t seed, int threads)
+  PyEnvBatch(const PySetting& setting, int32_t num_envs, uint64_t seed, int threads, bool online)
       : setting_(setting), threads_(threads) {
     if (num_envs <= 0)
       ThrowInvalidArgument("num_envs must be positive, not " + std::to_string(num_envs));
@@ -77,10 +80,11 @@ class PyEnvBatch {
     rollout::EnvBatchOptions options;
     options.batch_size = num_envs;
     options.seed = seed;
+    options.online = online;
     engine_ = std::make_shared<Engine>(setting_.setting, options, threads);
   }
 
-  py::dict Reset() {
+  py::object Reset() {
     // A reference of our own: close() from another thread while this steps frees nothing.
     const std::shared_ptr<Engine> keep = Live("reset");
     Engine& e = *keep;
@@ -92,6 +96,7 @@ class PyEnvBatch {
     }
     ThrowIfError(st);
     reset_ = true;
+    if (e.batch.options().online) return py::none();  // every slot awaits its first item
     return ObservationViews(e.batch.observation(), Owner(keep));
   }
 
@@ -109,15 +114,50 @@ class PyEnvBatch {
     ThrowIfError(st);
     const py::ssize_t b = e.batch.size();
     py::capsule owner = Owner(keep);
-    return py::make_tuple(ObservationViews(e.batch.observation(), owner),
-                          View(e.batch.rewards(), {b}, owner),
+    // Online, every slot awaits its next item now: the observation comes after arrive().
+    const py::object observation = e.batch.options().online
+                                       ? py::object(py::none())
+                                       : py::object(ObservationViews(e.batch.observation(), owner));
+    return py::make_tuple(observation, View(e.batch.rewards(), {b}, owner),
                           ReadOnly(py::array(py::dtype("bool"), std::vector<py::ssize_t>{b},
                                              std::vector<py::ssize_t>{}, e.batch.dones(), owner)),
                           FinishedArrays(e.batch.TakeFinished()));
   }
 
+  // Online batches: the next item of every slot awaiting one (the other rows are ignored).
+  // items: (B, 3) sides, or (B, 4) sides and density. Returns (awaiting, dones, finished):
+  // a slot whose item had no candidate ended its episode (dones), was reset and awaits again;
+  // call arrive until no slot awaits, then observation().
+  py::tuple Arrive(const py::array& items) {
+    const std::shared_ptr<Engine> keep = Live("arrive");
+    Engine& e = *keep;
+    if (!e.batch.options().online)
+      ThrowStatus(FailedPrecondition(
+          "EnvBatch.arrive on a generated batch (EnvBatch(..., online=True) takes items)"));
+    if (!reset_) ThrowStatus(FailedPrecondition("EnvBatch.arrive before reset()"));
+    CheckItems(items, e);
+    Status st;
+    {
+      Busy busy(this);
+      py::gil_scoped_release release;
+      st = e.arena.execute([&] { return e.batch.Arrive(e.items.data()); });
+    }
+    ThrowIfError(st);
+    const py::ssize_t b = e.batch.size();
+    py::array_t<bool> awaiting(b);
+    for (int32_t s = 0; s < e.batch.size(); ++s) awaiting.mutable_at(s) = e.batch.awaiting_item(s);
+    return py::make_tuple(
+        awaiting,
+        ReadOnly(py::array(py::dtype("bool"), std::vector<py::ssize_t>{b},
+                           std::vector<py::ssize_t>{}, e.batch.dones(), Owner(keep))),
+        FinishedArrays(e.batch.TakeFinished()));
+  }
+
   py::dict Observation() {
     const std::shared_ptr<Engine> keep = Live("observation");
+    if (keep->batch.num_awaiting() > 0)
+      ThrowStatus(FailedPrecondition(std::to_string(keep->batch.num_awaiting()) +
+                                     " slots await an item: call arrive() first"));
     return ObservationViews(keep->batch.observation(), Owner(keep));
   }
 
@@ -184,12 +224,41 @@ class PyEnvBatch {
     auto a = py::array_t<int64_t, py::array::c_style | py::array::forcecast>::ensure(actions);
     const int64_t* v = a.data();
     for (int32_t b = 0; b < n; ++b) {
+      if (e.batch.awaiting_item(b))
+        ThrowStatus(FailedPrecondition("slot " + std::to_string(b) +
+                                       " awaits an item: call arrive() until no slot awaits"));
       const int32_t count = e.batch.env(b).candidates().n;
       if (v[b] < 0 || v[b] >= count)
         ThrowStatus(OutOfRange("actions[" + std::to_string(b) + "] = " + std::to_string(v[b]) +
                                " is outside slot " + std::to_string(b) + "'s " +
                                std::to_string(count) + " candidates"));
       e.actions[b] = static_cast<int32_t>(v[b]);
+    }
+  }
+
+  // items: (B, 3) or (B, 4); the rows of awaiting slots must be items the setting can place
+  // (checked here, so that a bad item raises before any slot moves).
+  void CheckItems(const py::array& items, Engine& e) const {
+    const int32_t n = e.batch.size();
+    if (items.ndim() != 2 || items.shape(0) != n || (items.shape(1) != 3 && items.shape(1) != 4))
+      ThrowInvalidArgument("items must have shape (" + std::to_string(n) + ", 3) (sides) or (" +
+                           std::to_string(n) + ", 4) (sides, density), not " +
+                           py::str(py::tuple(items.attr("shape"))).cast<std::string>());
+    const py::ssize_t cols = items.shape(1);
+    auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(items);
+    for (int32_t b = 0; b < n; ++b) {
+      if (!e.batch.awaiting_item(b)) continue;
+      const double* row = a.data() + b * cols;
+      for (int k = 0; k < 3; ++k)
+        if (!(row[k] >= 1 && row[k] <= 1e9 && row[k] == static_cast<int64_t>(row[k])))
+          ThrowInvalidArgument("items[" + std::to_string(b) +
+                               "]: the sides must be positive integers");
+      Item item{{static_cast<int32_t>(row[0]), static_cast<int32_t>(row[1]),
+                 static_cast<int32_t>(row[2])},
+                cols == 4 ? static_cast<float>(row[3]) : 1.0f};
+      Status st = ValidateSequenceForSetting(setting_.setting, {item}, -1);
+      if (!st.ok()) ThrowInvalidArgument("items[" + std::to_string(b) + "]: " + st.message());
+      e.items[b] = item;
     }
   }
 
@@ -356,14 +425,20 @@ void BindEnv(py::module_& m) {
   py::class_<PyEnvBatch>(m, "EnvBatch",
                          "num_envs episodes of one Setting stepped together in C++ on `threads` "
                          "worker threads (0: all cores), with auto-reset (docs/python.md).")
-      .def(py::init<const PySetting&, int32_t, uint64_t, int>(), py::arg("setting"),
-           py::arg("num_envs"), py::arg("seed") = 1, py::arg("threads") = 0)
+      .def(py::init<const PySetting&, int32_t, uint64_t, int, bool>(), py::arg("setting"),
+           py::arg("num_envs"), py::arg("seed") = 1, py::arg("threads") = 0, py::kw_only(),
+           py::arg("online") = false,
+           "online: the caller gives every slot's items (arrive) instead of the setting's "
+           "generated sequences.")
       .def("reset", &PyEnvBatch::Reset,
            "Starts episodes 0 .. num_envs-1; returns the observation (views).")
       .def("step", &PyEnvBatch::Step, py::arg("actions"),
            "actions: (num_envs) candidate indices. Returns (observation, rewards, dones, "
            "finished); observation, rewards and dones are read-only views on the engine's "
            "buffers, valid until the next step or reset.")
+      .def("arrive", &PyEnvBatch::Arrive, py::arg("items"),
+           "Online batches: items (num_envs, 3 or 4) for the slots awaiting one. Returns "
+           "(awaiting, dones, finished); call until no slot awaits, then observation().")
       .def("observation", &PyEnvBatch::Observation, "The current observation (views).")
       .def("close", &PyEnvBatch::Close)
       .def_property_readonly("closed", &PyEnvBatch::closed)

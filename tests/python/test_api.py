@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -80,8 +81,15 @@ def test_evaluate_returns_what_packtree_eval_json_prints(cli_json):
         args = ["eval", "--setting", "pct-s1", "--policy", policy, "--count", "12", "--seed", "4",
                 "--threads", "1", "--set", "scheme=ev"]
         expected = cli_json(*args)
-        got = packtree.evaluate(packtree.Setting("pct-s1", {"scheme": "ev"}), policy, count=12,
-                                seed=4, threads=1)
+        with warnings.catch_warnings(record=True) as notes:
+            warnings.simplefilter("always")
+            got = packtree.evaluate(packtree.Setting("pct-s1", {"scheme": "ev"}), policy,
+                                    count=12, seed=4, threads=1)
+        notes = [str(n.message) for n in notes]
+        if policy.endswith(".h5"):  # the CLI's notes on stderr, as warnings
+            assert any("was trained with capacity.max_candidates=50" in n for n in notes), notes
+        else:
+            assert notes == []
         assert set(got) == set(expected)
         for key in ["wall_seconds", "ms_per_item"]:  # timings
             got.pop(key), expected.pop(key)

@@ -199,3 +199,72 @@ def test_close_from_another_thread_while_stepping():
     thread.join()
     assert len(outcome) == 1 and isinstance(outcome[0], packtree.FailedPreconditionError)
     assert str(outcome[0]) == "EnvBatch.step after close()"
+
+
+def test_online_slots_fed_the_generated_items_play_the_generated_episodes():
+    # Episode e of an online batch is seeded as episode e of a generated one, so feeding each
+    # slot the items of GenerateSequence(seed, e) reproduces the generated batch step for step,
+    # through the episode ends (a slot whose item has no candidate ends and awaits again).
+    setting, num_envs, seed = packtree.Setting("pct-s1"), 6, 3
+    generated = packtree.EnvBatch(setting, num_envs, seed, 1)
+    online = packtree.EnvBatch(setting, num_envs, seed, 1, online=True)
+    expected = generated.reset()
+    assert online.reset() is None
+    sequences = {}
+
+    def item(e, k):
+        if e not in sequences:
+            columns = packtree.generate_sequence(setting, seed, e)
+            sequences[e] = np.stack([columns["l"], columns["w"], columns["h"],
+                                     columns["density"]], axis=1)
+        return sequences[e][k]
+
+    episode = np.arange(num_envs)  # the episode each online slot plays, and its next item
+    index = np.zeros(num_envs, np.int64)
+    ended = 0
+    for k in range(60):
+        awaiting = np.ones(num_envs, bool)
+        while awaiting.any():
+            items = np.stack([item(episode[b], index[b]) for b in range(num_envs)])
+            before = awaiting
+            awaiting, _, finished = online.arrive(items)
+            index[before] += 1
+            for b in np.flatnonzero(before & awaiting):  # no candidate: the episode ended
+                episode[b] += num_envs
+                index[b] = 0
+                ended += 1
+        np.testing.assert_array_equal(online.episode_ids(), generated.episode_ids())
+        observation = online.observation()
+        for key, _ in OBS_KEYS:
+            np.testing.assert_array_equal(observation[key], expected[key], err_msg=key)
+        actions = rule_actions(expected, k)
+        expected, rewards, _, _ = generated.step(actions)
+        none, online_rewards, _, _ = online.step(actions)
+        assert none is None
+        np.testing.assert_array_equal(online_rewards, rewards)
+    assert ended > num_envs  # the comparison went through episode ends
+
+
+def test_online_errors():
+    online = packtree.EnvBatch(packtree.Setting("pct-s1"), 2, online=True)
+    with pytest.raises(packtree.FailedPreconditionError, match="arrive before reset"):
+        online.arrive(np.ones((2, 3), np.int32))
+    online.reset()
+    with pytest.raises(packtree.FailedPreconditionError, match="2 slots await an item"):
+        online.observation()
+    with pytest.raises(packtree.FailedPreconditionError, match="slot 0 awaits an item"):
+        online.step(np.zeros(2, np.int32))
+    with pytest.raises(packtree.InvalidArgumentError, match=r"shape \(2, 3\)"):
+        online.arrive(np.ones((2, 2), np.int32))
+    with pytest.raises(packtree.InvalidArgumentError,
+                       match=r"items\[1\]: item 0 \(11x1x1\) is larger than the bin 10x10x10"):
+        online.arrive(np.array([[1, 1, 1], [11, 1, 1]]))
+    with pytest.raises(packtree.InvalidArgumentError, match=r"items\[0\]: the sides must be"):
+        online.arrive(np.array([[1.5, 1, 1], [1, 1, 1]]))
+    awaiting, _, _ = online.arrive(np.array([[2, 2, 2], [3, 3, 3]]))  # nothing moved before
+    assert not awaiting.any()
+    assert online.observation()["item_features"].shape == (2, 4)
+    generated = packtree.EnvBatch(packtree.Setting("pct-s1"), 2)
+    generated.reset()
+    with pytest.raises(packtree.FailedPreconditionError, match="arrive on a generated batch"):
+        generated.arrive(np.ones((2, 3), np.int32))
