@@ -19,3 +19,10 @@ if(TARGET packtree_physics)
   target_compile_definitions(packtree PRIVATE PACKTREE_HAVE_PHYSICS=1)
   target_link_libraries(packtree PRIVATE packtree::physics)
 endif()
+# `packtree measure-accuracy` needs deploy/vision (OpenCV); without it the command fails with a
+# message.
+target_sources(packtree PRIVATE vision_command.cc)
+if(TARGET packtree_deploy_vision)
+  target_compile_definitions(packtree PRIVATE PACKTREE_HAVE_VISION=1)
+  target_link_libraries(packtree PRIVATE packtree::deploy_vision)
+endif()

@@ -39,5 +39,7 @@ void AddPlotCommand(CLI::App& app, std::function<int()>& run);
 void AddRenderCommand(CLI::App& app, std::function<int()>& run);
 // `packtree physics` (tools/physics_command.cc; fails with a message without physics/).
 void AddPhysicsCommand(CLI::App& app, std::function<int()>& run);
+// `packtree measure-accuracy` (tools/vision_command.cc; fails with a message without deploy/vision).
+void AddMeasureAccuracyCommand(CLI::App&, std::function<int()>&);
 
 }  // namespace packtree::cli

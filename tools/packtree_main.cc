@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   packtree::cli::AddReplayCommand(app, run);
   packtree::cli::AddRenderCommand(app, run);
   packtree::cli::AddPhysicsCommand(app, run);
+  packtree::cli::AddMeasureAccuracyCommand(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

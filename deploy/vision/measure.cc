@@ -274,29 +274,46 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     }
     comps.push_back(std::move(comp));
   }
-  std::vector<std::vector<const PixelPoint*>> comp_points(comps.size());
-  for (const PixelPoint& p : px)
-    if (label[p.cell] >= 0) comp_points[label[p.cell]].push_back(&p);
+  // The points of each cell: cell c holds by_cell[first[c] .. first[c + 1]).
+  std::vector<int> first(map.top.size() + 1, 0), by_cell(px.size());
+  for (const PixelPoint& p : px) ++first[p.cell + 1];
+  for (size_t c = 0; c < map.top.size(); ++c) first[c + 1] += first[c];
+  {
+    std::vector<int> fill(first.begin(), first.end() - 1);
+    for (size_t i = 0; i < px.size(); ++i) by_cell[fill[px[i].cell]++] = static_cast<int>(i);
+  }
+  // The heights of a cell's points within the level tolerance of `level` (its surface's points,
+  // not the side faces'): their median is unbiased where the cell's maximum is not.
+  auto surface_heights = [&](int cell, double level, std::vector<double>* out) {
+    for (int i = first[cell]; i < first[cell + 1]; ++i)
+      if (std::abs(px[by_cell[i]].h - level) <= options.level_tolerance_mm)
+        out->push_back(px[by_cell[i]].h);
+  };
 
   // 5. Each face: its level, rectangle, surroundings (stacked? next to a higher face?), border.
-  const int r1 = 2, r2 = 2 + static_cast<int>(std::ceil(6.0 / map.cell));
+  const int r1 = 2, r2 = 2 + static_cast<int>(std::ceil(4.0 / map.cell));
   std::vector<Face> faces;
   for (size_t k = 0; k < comps.size(); ++k) {
     if (static_cast<int>(comps[k].size()) < options.min_face_cells) continue;
     std::vector<double> tops;
     for (int c : comps[k]) tops.push_back(map.top[c]);
-    const double level = Median(tops);
+    const double coarse = Median(tops);  // the median cell maximum: a little high
     std::vector<cv::Point2f> xy;
+    std::vector<double> face_heights;
     Face f;
-    for (const PixelPoint* p : comp_points[k]) {
-      if (std::abs(p->h - level) > options.level_tolerance_mm) continue;  // side-face points
-      xy.emplace_back(static_cast<float>(p->x), static_cast<float>(p->y));
-      if (p->row < options.border_margin_px || p->col < options.border_margin_px ||
-          p->row >= in.height - options.border_margin_px ||
-          p->col >= in.width - options.border_margin_px)
-        f.cut = true;
-    }
+    for (int c : comps[k])
+      for (int i = first[c]; i < first[c + 1]; ++i) {
+        const PixelPoint& p = px[by_cell[i]];
+        if (std::abs(p.h - coarse) > options.level_tolerance_mm) continue;  // side-face points
+        xy.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
+        face_heights.push_back(p.h);
+        if (p.row < options.border_margin_px || p.col < options.border_margin_px ||
+            p.row >= in.height - options.border_margin_px ||
+            p.col >= in.width - options.border_margin_px)
+          f.cut = true;
+      }
     if (xy.size() < 3) continue;
+    const double level = Median(face_heights);
     const cv::RotatedRect rect = cv::minAreaRect(xy);
     Segment& s = f.segment;
     s.top_mm = level;
@@ -316,24 +333,45 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
           v > in.height - 1 - options.border_margin_px)
         f.cut = true;
     }
-    // The surroundings 2..(2 + 6 mm) cells away: higher cells, the plane, or a lower box.
-    int floor_cells = 0, higher = 0;
-    std::vector<double> lower;
+    // The surroundings 2..(2 + 4 mm) cells away: higher faces, the plane, or a lower face. Cells
+    // beside exactly one side of the rectangle (not off a corner) say what that side borders:
+    // a box stacked on another has the lower box's top beside two or more of its sides, a box
+    // touching a lower one beside one.
+    const double yaw_rad = s.yaw_deg * M_PI / 180, cos_yaw = std::cos(yaw_rad),
+                 sin_yaw = std::sin(yaw_rad);
+    int higher = 0, ring_total = 0;
+    int side_lower[4] = {0, 0, 0, 0}, side_total[4] = {0, 0, 0, 0};
+    std::vector<int> lower;  // cells on a lower box's top
     for (int c : Ring(map, comps[k], r1, r2)) {
       const double t = map.top[c];
       if (std::isnan(t) || label[c] == static_cast<int>(k)) continue;
-      if (t > level + options.level_tolerance_mm)
-        ++higher;
-      else if (t <= options.min_height_mm)
-        ++floor_cells;
-      else if (t < level - options.level_tolerance_mm)
-        lower.push_back(t);
+      ++ring_total;
+      // Only cells of another face count as a box beside this one: flying pixels at the edges
+      // leave cells of scattered heights that belong to no face of min_face_cells.
+      const bool on_face =
+          label[c] >= 0 && static_cast<int>(comps[label[c]].size()) >= options.min_face_cells;
+      if (on_face && t > level + options.level_tolerance_mm) ++higher;
+      const bool is_lower = on_face && t < level - options.level_tolerance_mm;
+      if (is_lower) lower.push_back(c);
+      const double dx = map.x0 + (c / map.ny + 0.5) * map.cell - rect.center.x;
+      const double dy = map.y0 + (c % map.ny + 0.5) * map.cell - rect.center.y;
+      const double u = dx * cos_yaw + dy * sin_yaw, v = -dx * sin_yaw + dy * cos_yaw;
+      const bool out_u = std::abs(u) > 0.5 * length, out_v = std::abs(v) > 0.5 * width;
+      if (out_u == out_v) continue;  // off a corner
+      const int side = out_u ? (u > 0 ? 0 : 1) : (v > 0 ? 2 : 3);
+      ++side_total[side];
+      side_lower[side] += is_lower;
     }
-    const int ring_total = floor_cells + higher + static_cast<int>(lower.size());
     f.higher_neighbour = higher > 0.05 * std::max(1, ring_total);
-    f.stacked =
-        !lower.empty() && lower.size() >= options.stacked_ring_share * (floor_cells + lower.size());
-    s.support_mm = f.stacked ? Median(lower) : 0.0;
+    int lower_sides = 0;
+    for (int side = 0; side < 4; ++side)
+      lower_sides += side_lower[side] >= 3 && 2 * side_lower[side] >= side_total[side];
+    f.stacked = lower_sides >= 2;
+    if (f.stacked) {
+      std::vector<double> support;
+      for (int c : lower) surface_heights(c, map.top[c], &support);
+      s.support_mm = Median(support);
+    }
     s.length_mm = length + options.bias_length_mm;
     s.width_mm = width + options.bias_width_mm;
     s.height_mm = level - s.support_mm + options.bias_height_mm;
@@ -456,7 +494,9 @@ StatusOr<ContainerCheck> CheckContainer(const DepthImage& image, const CaptureCo
       out.differing.push_back(static_cast<int>(i));
       char buf[96];
       std::snprintf(buf, sizeof buf, "%s(%zu,%zu) measured %.0f mm, expected %.0f mm",
-                    cells.empty() ? "" : "; ", i / ny, i % ny, out.measured_mm[i], expected);
+                    cells.empty() ? "" : "; ", i / ny, i % ny,
+                    std::round(out.measured_mm[i]) + 0.0,  // + 0.0: no "-0"
+                    expected);
       cells += buf;
     }
   }

@@ -74,17 +74,21 @@ DepthImage RenderDepth(const Intrinsics& in, const Transform& base_from_camera,
       const double z = exact[i];
       // Draw every random number for every pixel so one pixel's fate does not shift the others'.
       const double gauss = rng.Normal(), drop = rng.NextDouble(), edge = rng.NextDouble();
+      const double fly = rng.NextDouble(), mix = rng.NextDouble();
       if (z <= 0) continue;
       bool at_edge = false;
+      double across = z;  // the neighbour across the largest jump
       const int dr[4] = {-1, 1, 0, 0}, dc[4] = {0, 0, -1, 1};
       for (int k = 0; k < 4; ++k) {
         const int rr = r + dr[k], cc = c + dc[k];
         if (rr < 0 || rr >= h || cc < 0 || cc >= w) continue;
         const double zn = exact[static_cast<size_t>(rr) * w + cc];
         if (zn <= 0 || std::abs(zn - z) > noise.edge_jump_m) at_edge = true;
+        if (zn > 0 && std::abs(zn - z) > std::abs(across - z)) across = zn;
       }
       if (drop < noise.dropout || (at_edge && edge < noise.edge_dropout)) continue;
-      const double zn = z + gauss * noise.sigma_per_m2 * z * z;
+      const double surface = at_edge && fly < noise.flying_pixel ? z + mix * (across - z) : z;
+      const double zn = surface + gauss * noise.sigma_per_m2 * z * z;
       const double units = std::round(zn / in.depth_scale);
       if (units >= 1 && units <= 65535) out.depth[i] = static_cast<uint16_t>(units);
     }

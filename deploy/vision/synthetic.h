@@ -27,15 +27,18 @@ struct SyntheticScene {
 
 // The D435-like depth noise: sigma(z) = sigma_per_m2 * z^2 (stereo depth error grows with the
 // square of the distance; 0.0025 / m gives 0.6 mm at 0.5 m), random dropouts, dropouts next to
-// depth jumps (the stereo matcher's invalid band at edges) and quantisation to depth_scale.
+// depth jumps (the stereo matcher's invalid band at edges), flying pixels (depths between the
+// two sides of a jump) and quantisation to depth_scale.
 struct NoiseModel {
   double sigma_per_m2 = 0.0025;  // metres of sigma per metre^2 of depth; 0 = exact depth
   double dropout = 0.01;         // probability that any pixel is invalid (0)
   double edge_dropout = 0.5;     // probability that a pixel next to a depth jump is invalid
   double edge_jump_m = 0.005;    // the depth jump that counts as an edge
+  double flying_pixel = 0.3;     // probability that a kept edge pixel mixes its depth with its
+                                 // neighbour's across the jump (a "flying pixel")
   uint64_t seed = 1, stream = 0;
 };
-inline NoiseModel NoNoise() { return {0, 0, 0, 0.005, 1, 0}; }
+inline NoiseModel NoNoise() { return {0, 0, 0, 0.005, 0, 1, 0}; }
 
 // The exact depth (metres along the optical axis) of each pixel centre, 0 where the ray hits
 // nothing; (height x width) row-major.
