@@ -37,10 +37,10 @@ struct MeasureOptions {
   // A side snaps to k units when |side - k grid| <= snap_tolerance_mm; otherwise the box is
   // reported unmeasurable (never guessed).
   double snap_tolerance_mm = 5;
-  // Added to the measured sides and height (mm): the median error of the uncorrected pipeline on
-  // the synthetic D435 scenes (`packtree measure-accuracy --calibrate-bias`,
-  // docs/deploy_vision.md).
-  double bias_length_mm = 0.9, bias_width_mm = 0.9, bias_height_mm = 0;
+  // Added to the measured sides and height (mm): minus the median signed error of the
+  // uncorrected pipeline on the synthetic D435 scenes (`packtree measure-accuracy --seed 2
+  // --scenes 200 --calibrate-bias`, docs/deploy_vision.md; calibrate again on the real cell).
+  double bias_length_mm = -0.21, bias_width_mm = -0.25, bias_height_mm = 0;
   // The table plane: RANSAC (seeded, deterministic) then least squares on the inliers.
   int ransac_iterations = 300;
   double plane_inlier_mm = 4;
