@@ -1,8 +1,10 @@
-#deploy / vision's tests (built when packtree::deploy_vision is: OpenCV found).
-if (NOT TARGET packtree_deploy_vision)
-return () endif() packtree_add_test(
-    deploy_vision_camera_test SOURCES camera_test.cc DEPS packtree::deploy_vision LABELS deploy)
-    packtree_add_test(deploy_vision_measure_test SOURCES measure_test.cc DEPS
-                          packtree::deploy_vision LABELS deploy)
-        packtree_add_test(deploy_vision_handeye_test SOURCES handeye_test.cc DEPS
-                              packtree::deploy_vision LABELS deploy)
+# deploy/vision's tests (built when packtree::deploy_vision is: OpenCV found).
+if(NOT TARGET packtree_deploy_vision)
+  return()
+endif()
+packtree_add_test(deploy_vision_camera_test SOURCES camera_test.cc
+                  DEPS packtree::deploy_vision LABELS deploy)
+packtree_add_test(deploy_vision_measure_test SOURCES measure_test.cc
+                  DEPS packtree::deploy_vision LABELS deploy)
+packtree_add_test(deploy_vision_handeye_test SOURCES handeye_test.cc
+                  DEPS packtree::deploy_vision LABELS deploy)
