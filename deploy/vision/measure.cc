@@ -139,7 +139,7 @@ struct PixelPoint {
   int cell;  // top-view cell index
 };
 
-// The top-view height map over the plane frame: the highest point per cell (mm), NaN if empty.
+// The top-view height map over the plane frame: each cell's median height (mm), NaN if empty.
 struct HeightMap {
   double x0 = 0, y0 = 0, cell = 2;
   int nx = 0, ny = 0;
@@ -180,8 +180,12 @@ std::vector<int> Ring(const HeightMap& map, const std::vector<int>& comp, int r1
 }
 
 struct Face {
+  int comp = -1;                            // its cells: comps[comp]
+  double level = 0, length = 0, width = 0;  // mm, unbiased; length >= width
+  cv::RotatedRect rect;                     // minAreaRect in the plane frame (mm)
   Segment segment;
   bool cut = false, higher_neighbour = false, stacked = false, reachable = true;
+  std::string ambiguity;  // why its support is unknown (then it is unmeasurable)
   Vec3 top_centre_base;
 };
 
@@ -245,10 +249,23 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     return FailedPrecondition("the view covers more than 16M height-map cells of " + Mm(map.cell) +
                               " (camera too far from the plane?)");
   map.top.assign(static_cast<size_t>(map.nx) * map.ny, std::nan(""));
-  for (PixelPoint& p : px) {
-    p.cell = map.Index(p.x, p.y);
-    double& t = map.top[p.cell];
-    if (std::isnan(t) || p.h > t) t = p.h;
+  for (PixelPoint& p : px) p.cell = map.Index(p.x, p.y);
+  // The points of each cell: cell c holds by_cell[first[c] .. first[c + 1]).
+  std::vector<int> first(map.top.size() + 1, 0), by_cell(px.size());
+  for (const PixelPoint& p : px) ++first[p.cell + 1];
+  for (size_t c = 0; c < map.top.size(); ++c) first[c + 1] += first[c];
+  {
+    std::vector<int> fill(first.begin(), first.end() - 1);
+    for (size_t i = 0; i < px.size(); ++i) by_cell[fill[px[i].cell]++] = static_cast<int>(i);
+  }
+  // Each cell's median height: flying pixels (depths between the two sides of an edge) spread
+  // over many cells but are a minority in each, where they would set a maximum.
+  std::vector<double> cell_heights;
+  for (size_t c = 0; c < map.top.size(); ++c) {
+    if (first[c] == first[c + 1]) continue;
+    cell_heights.clear();
+    for (int i = first[c]; i < first[c + 1]; ++i) cell_heights.push_back(px[by_cell[i]].h);
+    map.top[c] = Median(cell_heights);
   }
 
   // 4. Top faces: 8-connected cells above min_height whose heights differ by at most the level
@@ -274,14 +291,6 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     }
     comps.push_back(std::move(comp));
   }
-  // The points of each cell: cell c holds by_cell[first[c] .. first[c + 1]).
-  std::vector<int> first(map.top.size() + 1, 0), by_cell(px.size());
-  for (const PixelPoint& p : px) ++first[p.cell + 1];
-  for (size_t c = 0; c < map.top.size(); ++c) first[c + 1] += first[c];
-  {
-    std::vector<int> fill(first.begin(), first.end() - 1);
-    for (size_t i = 0; i < px.size(); ++i) by_cell[fill[px[i].cell]++] = static_cast<int>(i);
-  }
   // The heights of a cell's points within the level tolerance of `level` (its surface's points,
   // not the side faces'): their median is unbiased where the cell's maximum is not.
   auto surface_heights = [&](int cell, double level, std::vector<double>* out) {
@@ -290,18 +299,20 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
         out->push_back(px[by_cell[i]].h);
   };
 
-  // 5. Each face: its level, rectangle, surroundings (stacked? next to a higher face?), border.
-  const int r1 = 2, r2 = 2 + static_cast<int>(std::ceil(4.0 / map.cell));
+  // 5. Each face: its level, rectangle and whether it is cut by the image border.
   std::vector<Face> faces;
+  std::vector<int> face_of_comp(comps.size(), -1);
   for (size_t k = 0; k < comps.size(); ++k) {
-    if (static_cast<int>(comps[k].size()) < options.min_face_cells) continue;
+    if (comps[k].size() * map.cell * map.cell < options.min_face_mm2) continue;
     std::vector<double> tops;
     for (int c : comps[k]) tops.push_back(map.top[c]);
-    const double coarse = Median(tops);  // the median cell maximum: a little high
+    const double coarse = Median(tops);
     std::vector<cv::Point2f> xy;
     std::vector<double> face_heights;
     Face f;
-    for (int c : comps[k])
+    // The face's points: those at its level in its cells and their neighbours (a boundary
+    // cell whose median is a side face's still holds the face's edge points).
+    for (int c : Ring(map, comps[k], 0, 1))
       for (int i = first[c]; i < first[c + 1]; ++i) {
         const PixelPoint& p = px[by_cell[i]];
         if (std::abs(p.h - coarse) > options.level_tolerance_mm) continue;  // side-face points
@@ -313,19 +324,20 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
           f.cut = true;
       }
     if (xy.size() < 3) continue;
-    const double level = Median(face_heights);
-    const cv::RotatedRect rect = cv::minAreaRect(xy);
+    f.comp = static_cast<int>(k);
+    f.level = Median(face_heights);
+    f.rect = cv::minAreaRect(xy);
     Segment& s = f.segment;
-    s.top_mm = level;
+    s.top_mm = f.level;
     s.cells = static_cast<int>(comps[k].size());
-    double length = 0, width = 0;
-    NormalizeRect(rect.size.width, rect.size.height, rect.angle, &length, &width, &s.yaw_deg);
-    s.fill = s.cells * map.cell * map.cell / std::max(1e-9, length * width);
+    NormalizeRect(f.rect.size.width, f.rect.size.height, f.rect.angle, &f.length, &f.width,
+                  &s.yaw_deg);
+    s.fill = s.cells * map.cell * map.cell / std::max(1e-9, f.length * f.width);
     // The rectangle's corners at the top level must project inside the image too.
     cv::Point2f corners[4];
-    rect.points(corners);
+    f.rect.points(corners);
     for (const cv::Point2f& q : corners) {
-      const Vec3 pc = origin + (q.x * 1e-3) * xa + (q.y * 1e-3) * ya + (level * 1e-3) * n;
+      const Vec3 pc = origin + (q.x * 1e-3) * xa + (q.y * 1e-3) * ya + (f.level * 1e-3) * n;
       double u = -1, v = -1;
       if (pc.z > 0) Project(in, pc, &u, &v);
       if (pc.z <= 0 || u < options.border_margin_px || v < options.border_margin_px ||
@@ -333,50 +345,71 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
           v > in.height - 1 - options.border_margin_px)
         f.cut = true;
     }
-    // The surroundings 2..(2 + 4 mm) cells away: higher faces, the plane, or a lower face. Cells
-    // beside exactly one side of the rectangle (not off a corner) say what that side borders:
-    // a box stacked on another has the lower box's top beside two or more of its sides, a box
-    // touching a lower one beside one.
+    face_of_comp[k] = static_cast<int>(faces.size());
+    faces.push_back(std::move(f));
+  }
+
+  // 6. What each face stands on and what is beside it: the cells ~3..7 mm away are higher
+  // faces, the plane, or lower faces. Cells beside exactly one side of the rectangle (not off a
+  // corner) say what that side borders: a box stacked on another has the lower box's top beside
+  // two or more of its sides, a box touching a lower box beside one. A lower face beside one
+  // side only that is too narrow to be a box itself is ambiguous (stacked, with the other sides
+  // hidden, or a box mostly hidden behind this one): reported, not guessed.
+  const int r1 = static_cast<int>(std::ceil(3.0 / map.cell));
+  const int r2 = r1 + std::max(1, static_cast<int>(std::ceil(4.0 / map.cell)));
+  const double narrowest = options.min_units * options.grid_mm - options.snap_tolerance_mm;
+  for (Face& f : faces) {
+    Segment& s = f.segment;
+    const double level = f.level;
     const double yaw_rad = s.yaw_deg * M_PI / 180, cos_yaw = std::cos(yaw_rad),
                  sin_yaw = std::sin(yaw_rad);
     int higher = 0, ring_total = 0;
     int side_lower[4] = {0, 0, 0, 0}, side_total[4] = {0, 0, 0, 0};
+    bool side_narrow[4] = {false, false, false, false};
     std::vector<int> lower;  // cells on a lower box's top
-    for (int c : Ring(map, comps[k], r1, r2)) {
+    for (int c : Ring(map, comps[f.comp], r1, r2)) {
       const double t = map.top[c];
-      if (std::isnan(t) || label[c] == static_cast<int>(k)) continue;
+      if (std::isnan(t) || label[c] == f.comp) continue;
       ++ring_total;
       // Only cells of another face count as a box beside this one: flying pixels at the edges
-      // leave cells of scattered heights that belong to no face of min_face_cells.
-      const bool on_face =
-          label[c] >= 0 && static_cast<int>(comps[label[c]].size()) >= options.min_face_cells;
-      if (on_face && t > level + options.level_tolerance_mm) ++higher;
-      const bool is_lower = on_face && t < level - options.level_tolerance_mm;
+      // leave cells of scattered heights that belong to no face.
+      const int other = label[c] >= 0 ? face_of_comp[label[c]] : -1;
+      if (other >= 0 && t > level + options.level_tolerance_mm) ++higher;
+      const bool is_lower = other >= 0 && t < level - options.level_tolerance_mm;
       if (is_lower) lower.push_back(c);
-      const double dx = map.x0 + (c / map.ny + 0.5) * map.cell - rect.center.x;
-      const double dy = map.y0 + (c % map.ny + 0.5) * map.cell - rect.center.y;
+      const double dx = map.x0 + (c / map.ny + 0.5) * map.cell - f.rect.center.x;
+      const double dy = map.y0 + (c % map.ny + 0.5) * map.cell - f.rect.center.y;
       const double u = dx * cos_yaw + dy * sin_yaw, v = -dx * sin_yaw + dy * cos_yaw;
-      const bool out_u = std::abs(u) > 0.5 * length, out_v = std::abs(v) > 0.5 * width;
+      const bool out_u = std::abs(u) > 0.5 * f.length, out_v = std::abs(v) > 0.5 * f.width;
       if (out_u == out_v) continue;  // off a corner
       const int side = out_u ? (u > 0 ? 0 : 1) : (v > 0 ? 2 : 3);
       ++side_total[side];
       side_lower[side] += is_lower;
+      if (is_lower && faces[other].width < narrowest) side_narrow[side] = true;
     }
     f.higher_neighbour = higher > 0.05 * std::max(1, ring_total);
-    int lower_sides = 0;
+    int lower_sides = 0, last_side = 0;
     for (int side = 0; side < 4; ++side)
-      lower_sides += side_lower[side] >= 3 && 2 * side_lower[side] >= side_total[side];
+      if (side_lower[side] >= 3 && 2 * side_lower[side] >= side_total[side]) {
+        ++lower_sides;
+        last_side = side;
+      }
     f.stacked = lower_sides >= 2;
+    if (lower_sides == 1 && side_narrow[last_side])
+      f.ambiguity =
+          "ambiguous support: a lower face narrower than " + Mm(narrowest) +
+          " beside one side only (stacked on a box whose other sides are hidden, or standing "
+          "beside a hidden box)";
     if (f.stacked) {
       std::vector<double> support;
       for (int c : lower) surface_heights(c, map.top[c], &support);
       s.support_mm = Median(support);
     }
-    s.length_mm = length + options.bias_length_mm;
-    s.width_mm = width + options.bias_width_mm;
+    s.length_mm = f.length + options.bias_length_mm;
+    s.width_mm = f.width + options.bias_width_mm;
     s.height_mm = level - s.support_mm + options.bias_height_mm;
     s.top_centre_camera =
-        origin + (rect.center.x * 1e-3) * xa + (rect.center.y * 1e-3) * ya + (level * 1e-3) * n;
+        origin + (f.rect.center.x * 1e-3) * xa + (f.rect.center.y * 1e-3) * ya + (level * 1e-3) * n;
     f.top_centre_base = base_from_camera.Apply(s.top_centre_camera);
     f.reachable = options.pick_region.Contains(f.top_centre_base);
     if (f.cut)
@@ -388,11 +421,10 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
                    "): partly hidden or several boxes";
     else if (!f.reachable)
       s.rejected = "outside the pick region";
-    faces.push_back(std::move(f));
   }
   if (faces.empty()) return NotFound("no box above the table plane");
 
-  // 6. Choose: the highest eligible face (ties: the first found, i.e. deterministic).
+  // 7. Choose: the highest eligible face (ties: the first found, i.e. deterministic).
   MeasuredBox out;
   out.plane = plane;
   for (size_t k = 0; k < faces.size(); ++k)
@@ -415,7 +447,7 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     if (static_cast<int>(k) != out.chosen && out.segments[k].rejected.empty())
       out.segments[k].rejected = "lower than the chosen face";
 
-  // 7. Measure the chosen face: snap every side; any that does not snap makes it unmeasurable.
+  // 8. Measure the chosen face: snap every side; any that does not snap makes it unmeasurable.
   const Face& f = faces[out.chosen];
   const Segment& s = f.segment;
   out.length_mm = s.length_mm;
@@ -425,7 +457,9 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
   const Snap sl = SnapToGrid(s.length_mm, "length", options);
   const Snap sw = SnapToGrid(s.width_mm, "width", options);
   const Snap sh = SnapToGrid(s.height_mm, "height", options);
-  out.measurable = sl.reason.empty() && sw.reason.empty() && sh.reason.empty();
+  out.measurable =
+      sl.reason.empty() && sw.reason.empty() && sh.reason.empty() && f.ambiguity.empty();
+  out.reason = f.ambiguity;
   for (const Snap* snap : {&sl, &sw, &sh})
     if (!snap->reason.empty()) out.reason += (out.reason.empty() ? "" : "; ") + snap->reason;
   if (out.measurable) {
@@ -434,7 +468,7 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     out.height_units = sh.units;
   }
 
-  // 8. The grasp in the base frame.
+  // 9. The grasp in the base frame.
   const double yaw = s.yaw_deg * M_PI / 180.0;
   const Vec3 along_camera = std::cos(yaw) * xa + std::sin(yaw) * ya;
   const Vec3 up_base = Normalized(base_from_camera.ApplyLinear(n));

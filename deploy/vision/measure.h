@@ -50,7 +50,7 @@ struct MeasureOptions {
   double min_height_mm = 8;       // points higher than this above the plane belong to boxes
   double cell_mm = 2;             // the top-view height map's cell (at least 1.5 pixel spacings)
   double level_tolerance_mm = 4;  // neighbouring cells closer in height are one top face
-  int min_face_cells = 40;        // smaller top faces are ignored (noise, slivers)
+  double min_face_mm2 = 150;      // smaller top faces are ignored (noise, slivers)
   double min_fill = 0.8;          // top face area / its rectangle below this: not a full box
   int border_margin_px = 2;       // a top face this close to the image border is cut
   PickRegion pick_region;
