@@ -1,0 +1,154 @@
+#include "deploy/robot/links.h"
+
+#include <sys/socket.h>
+
+namespace packtree::deploy::robot {
+
+using internal::Clock;
+
+const std::vector<std::string> kStateOutputs = {"timestamp",     "actual_TCP_pose",
+                                                "runtime_state", "safety_status",
+                                                "robot_mode",    "output_int_register_0"};
+
+Status SendProgram(const UrEndpoints& e, const std::string& script) {
+  const std::string what = "secondary interface " + e.host + ":" + std::to_string(e.secondary_port);
+  StatusOr<internal::Socket> s = internal::ConnectTcp(e.host, e.secondary_port, e.connect_timeout);
+  if (!s.ok()) return IoError(what + ": " + s.status().message());
+  PACKTREE_RETURN_IF_ERROR(internal::SendAll(s->fd(), script, Clock::now() + e.read_timeout, what));
+  ::shutdown(s->fd(), SHUT_WR);
+  return Status::Ok();
+}
+
+Status DashboardClient::Connect(const UrEndpoints& e) {
+  what_ = "dashboard " + e.host + ":" + std::to_string(e.dashboard_port);
+  timeout_ = e.read_timeout;
+  buffer_.clear();
+  StatusOr<internal::Socket> s = internal::ConnectTcp(e.host, e.dashboard_port, e.connect_timeout);
+  if (!s.ok()) return IoError("dashboard: " + s.status().message());
+  socket_ = std::move(*s);
+  StatusOr<std::string> greeting =
+      internal::ReadLine(socket_.fd(), buffer_, Clock::now() + timeout_, what_);
+  if (!greeting.ok()) {
+    socket_.Close();
+    return greeting.status();
+  }
+  if (greeting->rfind("Connected:", 0) != 0) {
+    socket_.Close();
+    return FailedPrecondition(what_ + ": unexpected greeting '" + *greeting + "'");
+  }
+  return Status::Ok();
+}
+
+StatusOr<std::string> DashboardClient::Command(const std::string& command) {
+  if (!socket_.is_open()) return IoError(what_ + ": not connected");
+  const auto deadline = Clock::now() + timeout_;
+  Status sent = internal::SendAll(socket_.fd(), command + "\n", deadline, what_);
+  StatusOr<std::string> reply =
+      sent.ok() ? internal::ReadLine(socket_.fd(), buffer_, deadline, what_) : sent;
+  if (!reply.ok()) socket_.Close();  // a half-read reply would desynchronise the next command
+  return reply;
+}
+
+Status DashboardClient::Expect(const std::string& command, const std::string& reply_prefix) {
+  PACKTREE_ASSIGN_OR_RETURN(std::string reply, Command(command));
+  if (reply.rfind(reply_prefix, 0) != 0)
+    return FailedPrecondition(what_ + ": '" + command + "' answered '" + reply + "'");
+  return Status::Ok();
+}
+
+StatusOr<std::string> DashboardClient::Value(const std::string& command,
+                                             const std::string& reply_prefix) {
+  PACKTREE_ASSIGN_OR_RETURN(std::string reply, Command(command));
+  if (reply.rfind(reply_prefix, 0) != 0)
+    return FailedPrecondition(what_ + ": '" + command + "' answered '" + reply + "'");
+  return reply.substr(reply_prefix.size());
+}
+
+Status DashboardClient::PowerOn() { return Expect("power on", "Powering on"); }
+Status DashboardClient::BrakeRelease() { return Expect("brake release", "Brake releasing"); }
+Status DashboardClient::Play() { return Expect("play", "Starting program"); }
+Status DashboardClient::Stop() { return Expect("stop", "Stopped"); }
+Status DashboardClient::UnlockProtectiveStop() {
+  return Expect("unlock protective stop", "Protective stop releasing");
+}
+StatusOr<std::string> DashboardClient::ProgramState() { return Value("programState", ""); }
+StatusOr<std::string> DashboardClient::RobotMode() { return Value("robotmode", "Robotmode: "); }
+StatusOr<std::string> DashboardClient::SafetyStatus() {
+  return Value("safetystatus", "Safetystatus: ");
+}
+
+StatusOr<rtde::Package> RtdeClient::NextPackage() {
+  const auto deadline = Clock::now() + timeout_;
+  rtde::Package p;
+  while (true) {
+    StatusOr<bool> got = rtde::TakePackage(buffer_, &p);
+    if (!got.ok()) return got.status();
+    if (*got) return p;
+    const Status read = internal::RecvSome(socket_.fd(), buffer_, deadline, what_);
+    if (!read.ok()) {
+      socket_.Close();
+      return read;
+    }
+  }
+}
+
+StatusOr<rtde::Package> RtdeClient::Request(uint8_t type, const std::string& payload) {
+  PACKTREE_RETURN_IF_ERROR(
+      internal::SendAll(socket_.fd(), rtde::Encode(type, payload), Clock::now() + timeout_, what_));
+  while (true) {
+    PACKTREE_ASSIGN_OR_RETURN(rtde::Package p, NextPackage());
+    if (p.type == type) return p;
+    if (p.type != rtde::kTextMessage && p.type != rtde::kDataPackage)
+      return DataLoss(what_ + ": reply of type '" + std::string(1, static_cast<char>(p.type)) +
+                      "' to a request of type '" + std::string(1, static_cast<char>(type)) + "'");
+  }
+}
+
+Status RtdeClient::Connect(const UrEndpoints& e) {
+  what_ = "RTDE " + e.host + ":" + std::to_string(e.rtde_port);
+  timeout_ = e.read_timeout;
+  buffer_.clear();
+  StatusOr<internal::Socket> s = internal::ConnectTcp(e.host, e.rtde_port, e.connect_timeout);
+  if (!s.ok()) return IoError("RTDE: " + s.status().message());
+  socket_ = std::move(*s);
+  PACKTREE_ASSIGN_OR_RETURN(
+      rtde::Package version,
+      Request(rtde::kRequestProtocolVersion, rtde::ProtocolVersionRequest(rtde::kProtocolVersion)));
+  PACKTREE_ASSIGN_OR_RETURN(bool accepted, rtde::ParseAcceptedReply(version.payload));
+  if (!accepted) return FailedPrecondition(what_ + ": protocol version 2 refused");
+  PACKTREE_ASSIGN_OR_RETURN(
+      rtde::Package setup,
+      Request(rtde::kSetupOutputs, rtde::SetupOutputsRequest(e.rtde_frequency, kStateOutputs)));
+  StatusOr<rtde::Recipe> recipe = rtde::ParseSetupOutputsReply(setup.payload, kStateOutputs);
+  if (!recipe.ok()) return FailedPrecondition(what_ + ": " + recipe.status().message());
+  recipe_ = *recipe;
+  PACKTREE_ASSIGN_OR_RETURN(rtde::Package start, Request(rtde::kStart, ""));
+  PACKTREE_ASSIGN_OR_RETURN(bool started, rtde::ParseAcceptedReply(start.payload));
+  if (!started) return FailedPrecondition(what_ + ": start refused");
+  return Status::Ok();
+}
+
+StatusOr<RobotState> RtdeClient::ReadState() {
+  if (!socket_.is_open()) return IoError(what_ + ": not connected");
+  while (true) {
+    PACKTREE_ASSIGN_OR_RETURN(rtde::Package p, NextPackage());
+    if (p.type != rtde::kDataPackage) continue;
+    PACKTREE_ASSIGN_OR_RETURN(rtde::DataPackage d, rtde::DecodeData(recipe_, p.payload));
+    const auto& v = d.values;  // in kStateOutputs order
+    RobotState s;
+    s.timestamp = v[0][0];
+    s.actual_tcp = {v[1][0], v[1][1], v[1][2], v[1][3], v[1][4], v[1][5]};
+    s.runtime_state = static_cast<int>(v[2][0]);
+    s.safety_status = static_cast<int>(v[3][0]);
+    s.robot_mode = static_cast<int>(v[4][0]);
+    s.marker = static_cast<int>(v[5][0]);
+    return s;
+  }
+}
+
+Status UrRobot::Connect() {
+  PACKTREE_RETURN_IF_ERROR(dashboard_.Connect(endpoints_));
+  return rtde_.Connect(endpoints_);
+}
+
+}  // namespace packtree::deploy::robot

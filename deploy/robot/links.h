@@ -1,0 +1,114 @@
+// Clients of the three UR controller interfaces packtree uses (docs/deploy_robot.md):
+// the secondary interface (a program as text), the dashboard server (a line protocol) and RTDE
+// (robot state). Every read has a timeout; a lost connection is an IoError Status.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/status.h"
+#include "deploy/robot/internal/socket.h"
+#include "deploy/robot/pose.h"
+#include "deploy/robot/rtde.h"
+
+namespace packtree::deploy::robot {
+
+// Where the controller listens and how long to wait.
+struct UrEndpoints {
+  std::string host = "127.0.0.1";
+  int secondary_port = 30002;
+  int dashboard_port = 29999;
+  int rtde_port = 30004;
+  std::chrono::milliseconds connect_timeout{2000};
+  std::chrono::milliseconds read_timeout{1000};  // per reply / per RTDE package
+  double rtde_frequency = 125;                   // Hz asked for the output recipe
+};
+
+// Sends one program (a `def ... end` block) to the secondary interface: connect, send, close.
+Status SendProgram(const UrEndpoints& endpoints, const std::string& script);
+
+// The dashboard server: one command line, one reply line.
+class DashboardClient {
+ public:
+  // Connects and reads the greeting ("Connected: Universal Robots Dashboard Server").
+  Status Connect(const UrEndpoints& endpoints);
+  bool connected() const { return socket_.is_open(); }
+  void Close() { socket_.Close(); }
+  // Sends `command` and returns the reply line.
+  StatusOr<std::string> Command(const std::string& command);
+  // Each checks the reply and returns FailedPrecondition with it when the controller refused.
+  Status PowerOn();                      // "Powering on"
+  Status BrakeRelease();                 // "Brake releasing"
+  Status Play();                         // "Starting program"
+  Status Stop();                         // "Stopped"
+  Status UnlockProtectiveStop();         // "Protective stop releasing"
+  StatusOr<std::string> ProgramState();  // "PLAYING name" / "STOPPED name" / "PAUSED name"
+  StatusOr<std::string> RobotMode();     // "RUNNING", "IDLE", "POWER_OFF", ...
+  StatusOr<std::string> SafetyStatus();  // "NORMAL", "PROTECTIVE_STOP", ...
+
+ private:
+  Status Expect(const std::string& command, const std::string& reply_prefix);
+  StatusOr<std::string> Value(const std::string& command, const std::string& reply_prefix);
+  internal::Socket socket_;
+  std::string buffer_, what_;
+  std::chrono::milliseconds timeout_{1000};
+};
+
+// RTDE runtime_state and safety_status values packtree reads.
+inline constexpr int kRuntimeStopped = 1;
+inline constexpr int kRuntimePlaying = 2;
+inline constexpr int kSafetyNormal = 1;
+inline constexpr int kSafetyProtectiveStop = 3;
+
+// The state packtree subscribes to (kStateOutputs, in this order).
+struct RobotState {
+  double timestamp = 0;   // s since the controller started
+  UrPose actual_tcp;      // actual_TCP_pose
+  int runtime_state = 0;  // 1 stopped, 2 playing, ...
+  int safety_status = 0;  // 1 normal, 3 protective stop, ...
+  int robot_mode = 0;     // 7 running, ...
+  int marker = 0;         // output_int_register_0: the last finished program's marker
+};
+extern const std::vector<std::string> kStateOutputs;
+
+// RTDE: protocol version 2, an output recipe, start, then data packages.
+class RtdeClient {
+ public:
+  // Connects, negotiates version 2, sets up kStateOutputs and starts the stream.
+  Status Connect(const UrEndpoints& endpoints);
+  bool connected() const { return socket_.is_open(); }
+  void Close() { socket_.Close(); }
+  // The next data package (text messages are skipped); IoError when none comes within the read
+  // timeout or the connection is lost.
+  StatusOr<RobotState> ReadState();
+  const rtde::Recipe& recipe() const { return recipe_; }
+
+ private:
+  StatusOr<rtde::Package> Request(uint8_t type, const std::string& payload);
+  StatusOr<rtde::Package> NextPackage();
+  internal::Socket socket_;
+  std::string buffer_, what_;
+  rtde::Recipe recipe_;
+  std::chrono::milliseconds timeout_{1000};
+};
+
+// The three links to one controller.
+class UrRobot {
+ public:
+  explicit UrRobot(UrEndpoints endpoints) : endpoints_(std::move(endpoints)) {}
+  // Connects the dashboard and RTDE (the secondary link connects per program).
+  Status Connect();
+  const UrEndpoints& endpoints() const { return endpoints_; }
+  DashboardClient& dashboard() { return dashboard_; }
+  RtdeClient& rtde() { return rtde_; }
+  Status Send(const std::string& script) { return SendProgram(endpoints_, script); }
+
+ private:
+  UrEndpoints endpoints_;
+  DashboardClient dashboard_;
+  RtdeClient rtde_;
+};
+
+}  // namespace packtree::deploy::robot
