@@ -128,21 +128,41 @@ Status RtdeClient::Connect(const UrEndpoints& e) {
   return Status::Ok();
 }
 
+StatusOr<RobotState> RtdeClient::Decode(const rtde::Package& p) const {
+  PACKTREE_ASSIGN_OR_RETURN(rtde::DataPackage d, rtde::DecodeData(recipe_, p.payload));
+  const auto& v = d.values;  // in kStateOutputs order
+  RobotState s;
+  s.timestamp = v[0][0];
+  s.actual_tcp = {v[1][0], v[1][1], v[1][2], v[1][3], v[1][4], v[1][5]};
+  s.runtime_state = static_cast<int>(v[2][0]);
+  s.safety_status = static_cast<int>(v[3][0]);
+  s.robot_mode = static_cast<int>(v[4][0]);
+  s.marker = static_cast<int>(v[5][0]);
+  return s;
+}
+
 StatusOr<RobotState> RtdeClient::ReadState() {
   if (!socket_.is_open()) return IoError(what_ + ": not connected");
   while (true) {
     PACKTREE_ASSIGN_OR_RETURN(rtde::Package p, NextPackage());
-    if (p.type != rtde::kDataPackage) continue;
-    PACKTREE_ASSIGN_OR_RETURN(rtde::DataPackage d, rtde::DecodeData(recipe_, p.payload));
-    const auto& v = d.values;  // in kStateOutputs order
-    RobotState s;
-    s.timestamp = v[0][0];
-    s.actual_tcp = {v[1][0], v[1][1], v[1][2], v[1][3], v[1][4], v[1][5]};
-    s.runtime_state = static_cast<int>(v[2][0]);
-    s.safety_status = static_cast<int>(v[3][0]);
-    s.robot_mode = static_cast<int>(v[4][0]);
-    s.marker = static_cast<int>(v[5][0]);
-    return s;
+    if (p.type == rtde::kDataPackage) return Decode(p);
+  }
+}
+
+StatusOr<RobotState> RtdeClient::ReadLatestState() {
+  PACKTREE_ASSIGN_OR_RETURN(RobotState latest, ReadState());
+  while (true) {
+    rtde::Package p;
+    PACKTREE_ASSIGN_OR_RETURN(bool complete, rtde::TakePackage(buffer_, &p));
+    if (complete) {
+      if (p.type != rtde::kDataPackage) continue;
+      PACKTREE_ASSIGN_OR_RETURN(latest, Decode(p));
+      continue;
+    }
+    StatusOr<bool> more = internal::RecvIfReady(socket_.fd(), buffer_, what_);
+    if (!more.ok()) socket_.Close();
+    PACKTREE_ASSIGN_OR_RETURN(bool arrived, std::move(more));
+    if (!arrived) return latest;
   }
 }
 

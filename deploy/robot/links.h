@@ -83,11 +83,14 @@ class RtdeClient {
   // The next data package (text messages are skipped); IoError when none comes within the read
   // timeout or the connection is lost.
   StatusOr<RobotState> ReadState();
+  // The newest state: reads one package, then every package that has already arrived.
+  StatusOr<RobotState> ReadLatestState();
   const rtde::Recipe& recipe() const { return recipe_; }
 
  private:
   StatusOr<rtde::Package> Request(uint8_t type, const std::string& payload);
   StatusOr<rtde::Package> NextPackage();
+  StatusOr<RobotState> Decode(const rtde::Package& p) const;
   internal::Socket socket_;
   std::string buffer_, what_;
   rtde::Recipe recipe_;

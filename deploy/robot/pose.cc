@@ -79,7 +79,7 @@ Vec3 VectorFromRotation(const Mat3& r) {
   Vec3 n;
   for (int i = 0; i < 3; ++i) n[i] = 0.5 * (r[i][k] + r[k][i]) - (i == k ? c : 0.0);
   n = Scale(n, 1 / Norm(n));
-  if (s > 1e-12) {
+  if (s > 1e-15) {
     if (Dot(n, w) < 0) n = Scale(n, -1);
   } else {
     int big = 0;

@@ -51,7 +51,7 @@ RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellC
   if (marker <= 0) return Finish(std::move(r), Outcome::kRefused, InvalidArgument("marker <= 0"));
   r.script = GenerateUrScript(plan, config, marker);
 
-  StatusOr<RobotState> before = robot.rtde().ReadState();
+  StatusOr<RobotState> before = robot.rtde().ReadLatestState();
   if (!before.ok()) return Finish(std::move(r), Outcome::kLostConnection, before.status());
   r.last_state = *before;
   if (before->safety_status == kSafetyProtectiveStop)

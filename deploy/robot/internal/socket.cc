@@ -138,6 +138,13 @@ Status RecvSome(int fd, std::string& buffer, Clock::time_point deadline, const s
   }
 }
 
+StatusOr<bool> RecvIfReady(int fd, std::string& buffer, const std::string& what) {
+  pollfd p{fd, POLLIN, 0};
+  if (::poll(&p, 1, 0) <= 0) return false;
+  PACKTREE_RETURN_IF_ERROR(RecvSome(fd, buffer, Clock::now(), what));
+  return true;
+}
+
 bool TakeLine(std::string& buffer, std::string* line) {
   const size_t end = buffer.find('\n');
   if (end == std::string::npos) return false;

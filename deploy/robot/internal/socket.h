@@ -39,6 +39,9 @@ StatusOr<Socket> ListenTcp(const std::string& address, int port, int* bound_port
 Status SendAll(int fd, std::string_view data, Clock::time_point deadline, const std::string& what);
 // Appends at least one byte to `buffer` before `deadline`; IoError on timeout, close or error.
 Status RecvSome(int fd, std::string& buffer, Clock::time_point deadline, const std::string& what);
+// Appends what has already arrived, without waiting: false when nothing has, IoError when the
+// connection is closed or failed.
+StatusOr<bool> RecvIfReady(int fd, std::string& buffer, const std::string& what);
 // One '\n'-terminated line (without "\r\n"), reading into `buffer` as needed; what follows the
 // line stays in `buffer`.
 StatusOr<std::string> ReadLine(int fd, std::string& buffer, Clock::time_point deadline,
