@@ -6,6 +6,7 @@
 #include "deploy/robot/calibration.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -27,7 +28,10 @@ TaughtPoints PointsOf(const Transform& t) {
   return {Apply(t, {0, 0, 0}), Apply(t, {0.18, 0, 0}), Apply(t, {0.05, 0.15, 0})};
 }
 
-std::string TempPath(const std::string& name) { return testing::TempDir() + "/robot_" + name; }
+// Per process, so two builds' tests running at once do not share files.
+std::string TempPath(const std::string& name) {
+  return testing::TempDir() + "/robot_" + std::to_string(::getpid()) + "_" + name;
+}
 
 void WriteText(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 

@@ -5,6 +5,7 @@
 // (deadline plus one read timeout plus a second of slack), they measure no speed.
 #include <gtest/gtest.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -128,7 +129,7 @@ TEST(LinksTest, ReadsTimeOutAndLostLinksAreErrors) {
 }
 
 TEST(FakeControllerTest, RecordsEveryProgramOnTheSecondaryPort) {
-  const std::string dir = testing::TempDir() + "/robot_programs";
+  const std::string dir = testing::TempDir() + "/robot_programs_" + std::to_string(::getpid());
   std::filesystem::create_directories(dir);
   FakeControllerOptions options;
   options.record_dir = dir;
