@@ -16,6 +16,12 @@ Status SendProgram(const UrEndpoints& e, const std::string& script) {
   if (!s.ok()) return IoError(what + ": " + s.status().message());
   PACKTREE_RETURN_IF_ERROR(internal::SendAll(s->fd(), script, Clock::now() + e.read_timeout, what));
   ::shutdown(s->fd(), SHUT_WR);
+  // The controller streams its state on this port. Closing with unread data would reset the
+  // connection, which may discard the end of the program before the controller read it, so
+  // the stream is drained until the controller closes or for 100 ms.
+  const auto linger = Clock::now() + std::chrono::milliseconds(100);
+  std::string discard;
+  while (internal::RecvSome(s->fd(), discard, linger, what).ok()) discard.clear();
   return Status::Ok();
 }
 

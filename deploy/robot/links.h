@@ -26,7 +26,9 @@ struct UrEndpoints {
   double rtde_frequency = 125;                   // Hz asked for the output recipe
 };
 
-// Sends one program (a `def ... end` block) to the secondary interface: connect, send, close.
+// Sends one program (a `def ... end` block) to the secondary interface: connect, send, shut the
+// write side, drain what the controller sends for at most 100 ms, close. (The controller runs
+// programs from this port in remote control mode only.)
 Status SendProgram(const UrEndpoints& endpoints, const std::string& script);
 
 // The dashboard server: one command line, one reply line.
