@@ -122,20 +122,20 @@ Status NonNegative(double v, const char* key) {
 }  // namespace
 
 StatusOr<ContainerFrame> ContainerFrameFromPoints(const TaughtPoints& p, double min_separation_m) {
+  // A refusal when `distance_m` (of `what`) is below the minimum.
+  auto too_close = [min_separation_m](const std::string& what, double distance_m) {
+    return Degenerate(what + " is " + std::to_string(distance_m * 1000) + " mm (need at least " +
+                      std::to_string(min_separation_m * 1000) + " mm)");
+  };
   const Vec3 along_x = Sub(p.x_point, p.origin);
   const double lx = Norm(along_x);
-  if (lx < min_separation_m)
-    return Degenerate("the x point is " + std::to_string(lx * 1000) +
-                      " mm from the origin (need at least " +
-                      std::to_string(min_separation_m * 1000) + " mm)");
+  if (lx < min_separation_m) return too_close("the x point's distance from the origin", lx);
   const Vec3 x = Scale(along_x, 1 / lx);
   const Vec3 toward_y = Sub(p.y_point, p.origin);
   const Vec3 normal = Cross(x, toward_y);  // |normal| = distance of the y point from the x line
   const double off_line = Norm(normal);
   if (off_line < min_separation_m)
-    return Degenerate("the y point is " + std::to_string(off_line * 1000) +
-                      " mm from the x line (collinear points; need at least " +
-                      std::to_string(min_separation_m * 1000) + " mm)");
+    return too_close("the y point's distance from the x line (collinear points)", off_line);
   const Vec3 z = Scale(normal, 1 / off_line);
   if (z[2] <= 0)
     return Degenerate(

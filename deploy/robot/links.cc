@@ -26,39 +26,35 @@ Status SendProgram(const UrEndpoints& e, const std::string& script) {
 }
 
 Status DashboardClient::Connect(const UrEndpoints& e) {
-  what_ = "dashboard " + e.host + ":" + std::to_string(e.dashboard_port);
-  timeout_ = e.read_timeout;
-  buffer_.clear();
-  StatusOr<internal::Socket> s = internal::ConnectTcp(e.host, e.dashboard_port, e.connect_timeout);
-  if (!s.ok()) return IoError("dashboard: " + s.status().message());
-  socket_ = std::move(*s);
+  PACKTREE_RETURN_IF_ERROR(
+      link_.Open("dashboard", e.host, e.dashboard_port, e.connect_timeout, e.read_timeout));
   StatusOr<std::string> greeting =
-      internal::ReadLine(socket_.fd(), buffer_, Clock::now() + timeout_, what_);
+      internal::ReadLine(link_.socket.fd(), link_.buffer, Clock::now() + link_.timeout, link_.what);
   if (!greeting.ok()) {
-    socket_.Close();
+    link_.socket.Close();
     return greeting.status();
   }
   if (greeting->rfind("Connected:", 0) != 0) {
-    socket_.Close();
-    return FailedPrecondition(what_ + ": unexpected greeting '" + *greeting + "'");
+    link_.socket.Close();
+    return FailedPrecondition(link_.what + ": unexpected greeting '" + *greeting + "'");
   }
   return Status::Ok();
 }
 
 StatusOr<std::string> DashboardClient::Command(const std::string& command) {
-  if (!socket_.is_open()) return IoError(what_ + ": not connected");
-  const auto deadline = Clock::now() + timeout_;
-  Status sent = internal::SendAll(socket_.fd(), command + "\n", deadline, what_);
+  if (!link_.socket.is_open()) return IoError(link_.what + ": not connected");
+  const auto deadline = Clock::now() + link_.timeout;
+  Status sent = internal::SendAll(link_.socket.fd(), command + "\n", deadline, link_.what);
   StatusOr<std::string> reply =
-      sent.ok() ? internal::ReadLine(socket_.fd(), buffer_, deadline, what_) : sent;
-  if (!reply.ok()) socket_.Close();  // a half-read reply would desynchronise the next command
+      sent.ok() ? internal::ReadLine(link_.socket.fd(), link_.buffer, deadline, link_.what) : sent;
+  if (!reply.ok()) link_.socket.Close();  // a half-read reply would desynchronise the next command
   return reply;
 }
 
 Status DashboardClient::Expect(const std::string& command, const std::string& reply_prefix) {
   PACKTREE_ASSIGN_OR_RETURN(std::string reply, Command(command));
   if (reply.rfind(reply_prefix, 0) != 0)
-    return FailedPrecondition(what_ + ": '" + command + "' answered '" + reply + "'");
+    return FailedPrecondition(link_.what + ": '" + command + "' answered '" + reply + "'");
   return Status::Ok();
 }
 
@@ -66,7 +62,7 @@ StatusOr<std::string> DashboardClient::Value(const std::string& command,
                                              const std::string& reply_prefix) {
   PACKTREE_ASSIGN_OR_RETURN(std::string reply, Command(command));
   if (reply.rfind(reply_prefix, 0) != 0)
-    return FailedPrecondition(what_ + ": '" + command + "' answered '" + reply + "'");
+    return FailedPrecondition(link_.what + ": '" + command + "' answered '" + reply + "'");
   return reply.substr(reply_prefix.size());
 }
 
@@ -84,53 +80,49 @@ StatusOr<std::string> DashboardClient::SafetyStatus() {
 }
 
 StatusOr<rtde::Package> RtdeClient::NextPackage() {
-  const auto deadline = Clock::now() + timeout_;
+  const auto deadline = Clock::now() + link_.timeout;
   rtde::Package p;
   while (true) {
-    StatusOr<bool> got = rtde::TakePackage(buffer_, &p);
+    StatusOr<bool> got = rtde::TakePackage(link_.buffer, &p);
     if (!got.ok()) return got.status();
     if (*got) return p;
-    const Status read = internal::RecvSome(socket_.fd(), buffer_, deadline, what_);
+    const Status read = internal::RecvSome(link_.socket.fd(), link_.buffer, deadline, link_.what);
     if (!read.ok()) {
-      socket_.Close();
+      link_.socket.Close();
       return read;
     }
   }
 }
 
 StatusOr<rtde::Package> RtdeClient::Request(uint8_t type, const std::string& payload) {
-  PACKTREE_RETURN_IF_ERROR(
-      internal::SendAll(socket_.fd(), rtde::Encode(type, payload), Clock::now() + timeout_, what_));
+  PACKTREE_RETURN_IF_ERROR(internal::SendAll(link_.socket.fd(), rtde::Encode(type, payload),
+                                             Clock::now() + link_.timeout, link_.what));
   while (true) {
     PACKTREE_ASSIGN_OR_RETURN(rtde::Package p, NextPackage());
     if (p.type == type) return p;
     if (p.type != rtde::kTextMessage && p.type != rtde::kDataPackage)
-      return DataLoss(what_ + ": reply of type '" + std::string(1, static_cast<char>(p.type)) +
+      return DataLoss(link_.what + ": reply of type '" + std::string(1, static_cast<char>(p.type)) +
                       "' to a request of type '" + std::string(1, static_cast<char>(type)) + "'");
   }
 }
 
 Status RtdeClient::Connect(const UrEndpoints& e) {
-  what_ = "RTDE " + e.host + ":" + std::to_string(e.rtde_port);
-  timeout_ = e.read_timeout;
-  buffer_.clear();
-  StatusOr<internal::Socket> s = internal::ConnectTcp(e.host, e.rtde_port, e.connect_timeout);
-  if (!s.ok()) return IoError("RTDE: " + s.status().message());
-  socket_ = std::move(*s);
+  PACKTREE_RETURN_IF_ERROR(
+      link_.Open("RTDE", e.host, e.rtde_port, e.connect_timeout, e.read_timeout));
   PACKTREE_ASSIGN_OR_RETURN(
       rtde::Package version,
       Request(rtde::kRequestProtocolVersion, rtde::ProtocolVersionRequest(rtde::kProtocolVersion)));
   PACKTREE_ASSIGN_OR_RETURN(bool accepted, rtde::ParseAcceptedReply(version.payload));
-  if (!accepted) return FailedPrecondition(what_ + ": protocol version 2 refused");
+  if (!accepted) return FailedPrecondition(link_.what + ": protocol version 2 refused");
   PACKTREE_ASSIGN_OR_RETURN(
       rtde::Package setup,
       Request(rtde::kSetupOutputs, rtde::SetupOutputsRequest(e.rtde_frequency, kStateOutputs)));
   StatusOr<rtde::Recipe> recipe = rtde::ParseSetupOutputsReply(setup.payload, kStateOutputs);
-  if (!recipe.ok()) return FailedPrecondition(what_ + ": " + recipe.status().message());
+  if (!recipe.ok()) return FailedPrecondition(link_.what + ": " + recipe.status().message());
   recipe_ = *recipe;
   PACKTREE_ASSIGN_OR_RETURN(rtde::Package start, Request(rtde::kStart, ""));
   PACKTREE_ASSIGN_OR_RETURN(bool started, rtde::ParseAcceptedReply(start.payload));
-  if (!started) return FailedPrecondition(what_ + ": start refused");
+  if (!started) return FailedPrecondition(link_.what + ": start refused");
   return Status::Ok();
 }
 
@@ -148,7 +140,7 @@ StatusOr<RobotState> RtdeClient::Decode(const rtde::Package& p) const {
 }
 
 StatusOr<RobotState> RtdeClient::ReadState() {
-  if (!socket_.is_open()) return IoError(what_ + ": not connected");
+  if (!link_.socket.is_open()) return IoError(link_.what + ": not connected");
   while (true) {
     PACKTREE_ASSIGN_OR_RETURN(rtde::Package p, NextPackage());
     if (p.type == rtde::kDataPackage) return Decode(p);
@@ -159,14 +151,14 @@ StatusOr<RobotState> RtdeClient::ReadLatestState() {
   PACKTREE_ASSIGN_OR_RETURN(RobotState latest, ReadState());
   while (true) {
     rtde::Package p;
-    PACKTREE_ASSIGN_OR_RETURN(bool complete, rtde::TakePackage(buffer_, &p));
+    PACKTREE_ASSIGN_OR_RETURN(bool complete, rtde::TakePackage(link_.buffer, &p));
     if (complete) {
       if (p.type != rtde::kDataPackage) continue;
       PACKTREE_ASSIGN_OR_RETURN(latest, Decode(p));
       continue;
     }
-    StatusOr<bool> more = internal::RecvIfReady(socket_.fd(), buffer_, what_);
-    if (!more.ok()) socket_.Close();
+    StatusOr<bool> more = internal::RecvIfReady(link_.socket.fd(), link_.buffer, link_.what);
+    if (!more.ok()) link_.socket.Close();
     PACKTREE_ASSIGN_OR_RETURN(bool arrived, std::move(more));
     if (!arrived) return latest;
   }

@@ -36,8 +36,8 @@ class DashboardClient {
  public:
   // Connects and reads the greeting ("Connected: Universal Robots Dashboard Server").
   Status Connect(const UrEndpoints& endpoints);
-  bool connected() const { return socket_.is_open(); }
-  void Close() { socket_.Close(); }
+  bool connected() const { return link_.socket.is_open(); }
+  void Close() { link_.socket.Close(); }
   // Sends `command` and returns the reply line.
   StatusOr<std::string> Command(const std::string& command);
   // Each checks the reply and returns FailedPrecondition with it when the controller refused.
@@ -53,9 +53,7 @@ class DashboardClient {
  private:
   Status Expect(const std::string& command, const std::string& reply_prefix);
   StatusOr<std::string> Value(const std::string& command, const std::string& reply_prefix);
-  internal::Socket socket_;
-  std::string buffer_, what_;
-  std::chrono::milliseconds timeout_{1000};
+  internal::Link link_;
 };
 
 // RTDE runtime_state and safety_status values packtree reads.
@@ -80,8 +78,8 @@ class RtdeClient {
  public:
   // Connects, negotiates version 2, sets up kStateOutputs and starts the stream.
   Status Connect(const UrEndpoints& endpoints);
-  bool connected() const { return socket_.is_open(); }
-  void Close() { socket_.Close(); }
+  bool connected() const { return link_.socket.is_open(); }
+  void Close() { link_.socket.Close(); }
   // The next data package (text messages are skipped); IoError when none comes within the read
   // timeout or the connection is lost.
   StatusOr<RobotState> ReadState();
@@ -93,10 +91,8 @@ class RtdeClient {
   StatusOr<rtde::Package> Request(uint8_t type, const std::string& payload);
   StatusOr<rtde::Package> NextPackage();
   StatusOr<RobotState> Decode(const rtde::Package& p) const;
-  internal::Socket socket_;
-  std::string buffer_, what_;
+  internal::Link link_;
   rtde::Recipe recipe_;
-  std::chrono::milliseconds timeout_{1000};
 };
 
 // The three links to one controller.

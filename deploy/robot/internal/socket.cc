@@ -80,6 +80,18 @@ StatusOr<Socket> ConnectTcp(const std::string& host, int port, std::chrono::mill
   return s;
 }
 
+Status Link::Open(const std::string& name, const std::string& host, int port,
+                  std::chrono::milliseconds connect_timeout,
+                  std::chrono::milliseconds read_timeout) {
+  what = name + " " + host + ":" + std::to_string(port);
+  timeout = read_timeout;
+  buffer.clear();
+  StatusOr<Socket> s = ConnectTcp(host, port, connect_timeout);
+  if (!s.ok()) return IoError(name + ": " + s.status().message());
+  socket = std::move(*s);
+  return Status::Ok();
+}
+
 StatusOr<Socket> ListenTcp(const std::string& address, int port, int* bound_port) {
   const std::string what = address + ":" + std::to_string(port);
   Socket s(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0));

@@ -30,6 +30,17 @@ class Socket {
   int fd_ = -1;
 };
 
+// One client connection of a link: the socket, what has been received but not used, the name
+// for messages ("dashboard HOST:PORT") and the read timeout.
+struct Link {
+  Socket socket;
+  std::string buffer, what;
+  std::chrono::milliseconds timeout{1000};
+  // Connects to host:port, naming the link `name` in every message.
+  Status Open(const std::string& name, const std::string& host, int port,
+              std::chrono::milliseconds connect_timeout, std::chrono::milliseconds read_timeout);
+};
+
 // Connects to host:port (numeric or resolvable name) within `timeout`.
 StatusOr<Socket> ConnectTcp(const std::string& host, int port, std::chrono::milliseconds timeout);
 // Listens on `address`:port (port 0: an ephemeral one); `*bound_port` gets the port.

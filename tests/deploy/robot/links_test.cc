@@ -156,124 +156,122 @@ TEST(FakeControllerTest, RecordsEveryProgramOnTheSecondaryPort) {
   EXPECT_EQ(text2.str(), programs[1]);
 }
 
-TEST(RunPickAndPlaceTest, RunsToCompletion) {
-  auto fake = StartFake();
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
+// A fake controller and a robot connected to it.
+class RunPickAndPlaceTest : public testing::Test {
+ protected:
+  void Start(FakeControllerOptions options = {}) {
+    fake_ = StartFake(options);
+    robot_ = std::make_unique<UrRobot>(Endpoints(*fake_));
+    ASSERT_TRUE(robot_->Connect().ok());
+  }
+  RunResult Run(const GridPlacement& p, int32_t marker, milliseconds deadline = kDeadline) {
+    return RunPickAndPlace(*robot_, Plan(config_, p), config_, marker, deadline);
+  }
+  const CellConfig config_;
+  std::unique_ptr<FakeController> fake_;
+  std::unique_ptr<UrRobot> robot_;
+};
+
+const GridPlacement kMiddle{{3, 3, 0, 2, 2, 2}, 0};
+
+TEST_F(RunPickAndPlaceTest, RunsToCompletion) {
+  Start();
   for (int32_t marker = 1; marker <= 3; ++marker) {
-    const PickPlacePlan plan = Plan(c, {{marker, 2, 0, 2, 3, 2}, marker % 2});
-    const RunResult r = RunPickAndPlace(robot, plan, c, marker, kDeadline);
+    const PickPlacePlan plan = Plan(config_, {{marker, 2, 0, 2, 3, 2}, marker % 2});
+    const RunResult r = RunPickAndPlace(*robot_, plan, config_, marker, kDeadline);
     ASSERT_TRUE(r.ok()) << ToString(r.outcome) << ": " << r.status.message();
     EXPECT_EQ(r.last_state.marker, marker);
     // The robot ends at the program's last target, the retreat.
-    const UrPose end = fake->state().actual_tcp, target = plan.motions.back().pose;
+    const UrPose end = fake_->state().actual_tcp, target = plan.motions.back().pose;
     EXPECT_NEAR(end.x, target.x, 1e-6);
     EXPECT_NEAR(end.z, target.z, 1e-6);
     EXPECT_NEAR(end.rz, target.rz, 1e-6);
-    ASSERT_EQ(fake->programs().size(), static_cast<size_t>(marker));
-    EXPECT_EQ(fake->programs().back(), r.script);
+    ASSERT_EQ(fake_->programs().size(), static_cast<size_t>(marker));
+    EXPECT_EQ(fake_->programs().back(), r.script);
   }
-  EXPECT_EQ(fake->completed_programs(), 3);
-  EXPECT_FALSE(Received(*fake, "stop"));
+  EXPECT_EQ(fake_->completed_programs(), 3);
+  EXPECT_FALSE(Received(*fake_, "stop"));
   // "play" runs the last program again.
-  ASSERT_TRUE(robot.dashboard().Play().ok());
-  EXPECT_EQ(robot.dashboard().ProgramState()->rfind("PLAYING packtree_pick_place_3", 0), 0u);
+  ASSERT_TRUE(robot_->dashboard().Play().ok());
+  EXPECT_EQ(robot_->dashboard().ProgramState()->rfind("PLAYING packtree_pick_place_3", 0), 0u);
 }
 
-TEST(RunPickAndPlaceTest, GateAndRobotStateRefuseBeforeSending) {
-  auto fake = StartFake();
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
-  RunResult r = RunPickAndPlace(robot, Plan(c, {{0, 0, 0, 2, 2, 2}, 0}), c, 1, kDeadline);
+TEST_F(RunPickAndPlaceTest, GateAndRobotStateRefuseBeforeSending) {
+  Start();
+  RunResult r = Run({{0, 0, 0, 2, 2, 2}, 0}, 1);
   EXPECT_EQ(r.outcome, Outcome::kRefused);
   EXPECT_NE(r.status.message().find("wall clearance"), std::string::npos);
-  ASSERT_TRUE(robot.dashboard().Command("power off").ok());
+  ASSERT_TRUE(robot_->dashboard().Command("power off").ok());
   // Wait until the stream shows it (packages sent before the command are still on their way).
-  for (int i = 0; i < 100 && robot.rtde().ReadLatestState()->robot_mode == 7; ++i) {
+  for (int i = 0; i < 100 && robot_->rtde().ReadLatestState()->robot_mode == 7; ++i) {
   }
-  r = RunPickAndPlace(robot, Plan(c, {{3, 3, 0, 2, 2, 2}, 0}), c, 1, kDeadline);
+  r = Run(kMiddle, 1);
   EXPECT_EQ(r.outcome, Outcome::kRefused);
   EXPECT_NE(r.status.message().find("not ready"), std::string::npos) << r.status.message();
-  EXPECT_TRUE(fake->programs().empty());
+  EXPECT_TRUE(fake_->programs().empty());
 }
 
-TEST(RunPickAndPlaceTest, ProtectiveStop) {
-  auto fake = StartFake();
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
-  fake->InjectFault(Fault::kProtectiveStop);
-  const PickPlacePlan plan = Plan(c, {{3, 3, 0, 2, 2, 2}, 0});
+TEST_F(RunPickAndPlaceTest, ProtectiveStop) {
+  Start();
+  fake_->InjectFault(Fault::kProtectiveStop);
   const auto start = Clock::now();
-  RunResult r = RunPickAndPlace(robot, plan, c, 1, kDeadline);
+  RunResult r = Run(kMiddle, 1);
   EXPECT_LT(Elapsed(start), kNoHangMs);
   EXPECT_EQ(r.outcome, Outcome::kProtectiveStop) << r.status.message();
-  EXPECT_EQ(*robot.dashboard().SafetyStatus(), "PROTECTIVE_STOP");
-  EXPECT_TRUE(Received(*fake, "stop"));
-  EXPECT_EQ(fake->state().runtime_state, kRuntimeStopped);
+  EXPECT_EQ(*robot_->dashboard().SafetyStatus(), "PROTECTIVE_STOP");
+  EXPECT_TRUE(Received(*fake_, "stop"));
+  EXPECT_EQ(fake_->state().runtime_state, kRuntimeStopped);
   // While stopped nothing more is sent; after the operator unlocks, the same box goes again.
-  r = RunPickAndPlace(robot, plan, c, 2, kDeadline);
+  r = Run(kMiddle, 2);
   EXPECT_EQ(r.outcome, Outcome::kProtectiveStop);
-  EXPECT_EQ(fake->programs().size(), 1u);
-  ASSERT_TRUE(robot.dashboard().UnlockProtectiveStop().ok());
-  r = RunPickAndPlace(robot, plan, c, 3, kDeadline);
+  EXPECT_EQ(fake_->programs().size(), 1u);
+  ASSERT_TRUE(robot_->dashboard().UnlockProtectiveStop().ok());
+  r = Run(kMiddle, 3);
   EXPECT_TRUE(r.ok()) << r.status.message();
-  EXPECT_EQ(fake->completed_programs(), 1);
+  EXPECT_EQ(fake_->completed_programs(), 1);
 }
 
-TEST(RunPickAndPlaceTest, DroppedConnection) {
-  auto fake = StartFake();
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
-  fake->InjectFault(Fault::kDropConnection);
-  const PickPlacePlan plan = Plan(c, {{3, 3, 0, 2, 2, 2}, 0});
+TEST_F(RunPickAndPlaceTest, DroppedConnection) {
+  Start();
+  fake_->InjectFault(Fault::kDropConnection);
   const auto start = Clock::now();
-  RunResult r = RunPickAndPlace(robot, plan, c, 1, kDeadline);
+  RunResult r = Run(kMiddle, 1);
   EXPECT_LT(Elapsed(start), kNoHangMs);
   EXPECT_EQ(r.outcome, Outcome::kLostConnection) << r.status.message();
   EXPECT_EQ(r.status.code(), StatusCode::kIoError);
   // The stop went through a fresh dashboard connection; the cell resumes after reconnecting.
-  EXPECT_TRUE(Received(*fake, "stop"));
-  EXPECT_EQ(fake->completed_programs(), 0);
-  ASSERT_TRUE(robot.Connect().ok());
-  r = RunPickAndPlace(robot, plan, c, 2, kDeadline);
+  EXPECT_TRUE(Received(*fake_, "stop"));
+  EXPECT_EQ(fake_->completed_programs(), 0);
+  ASSERT_TRUE(robot_->Connect().ok());
+  r = Run(kMiddle, 2);
   EXPECT_TRUE(r.ok()) << r.status.message();
 }
 
-TEST(RunPickAndPlaceTest, Timeout) {
-  auto fake = StartFake();
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
-  fake->InjectFault(Fault::kTimeout);
+TEST_F(RunPickAndPlaceTest, Timeout) {
+  Start();
+  fake_->InjectFault(Fault::kTimeout);
   const milliseconds deadline{150};
   const auto start = Clock::now();
-  RunResult r = RunPickAndPlace(robot, Plan(c, {{3, 3, 0, 2, 2, 2}, 0}), c, 1, deadline);
+  RunResult r = Run(kMiddle, 1, deadline);
   const double elapsed = Elapsed(start);
   EXPECT_EQ(r.outcome, Outcome::kTimeout) << r.status.message();
   EXPECT_GE(elapsed, deadline.count());
   EXPECT_LT(elapsed, deadline.count() + kReadTimeout.count() + 1000.0);
-  EXPECT_TRUE(Received(*fake, "stop"));
-  EXPECT_EQ(fake->state().runtime_state, kRuntimeStopped);
-  EXPECT_EQ(fake->state().marker, 0);
+  EXPECT_TRUE(Received(*fake_, "stop"));
+  EXPECT_EQ(fake_->state().runtime_state, kRuntimeStopped);
+  EXPECT_EQ(fake_->state().marker, 0);
 }
 
-TEST(RunPickAndPlaceTest, StoppedFromOutsideIsAnAbort) {
+TEST_F(RunPickAndPlaceTest, StoppedFromOutsideIsAnAbort) {
   FakeControllerOptions options;
   options.motion_duration = milliseconds(300);
-  auto fake = StartFake(options);
-  const CellConfig c;
-  UrRobot robot(Endpoints(*fake));
-  ASSERT_TRUE(robot.Connect().ok());
+  Start(options);
   std::thread operator_stop([&] {
     std::this_thread::sleep_for(milliseconds(100));
     DashboardClient d;
-    if (d.Connect(Endpoints(*fake)).ok()) (void)d.Stop();
+    if (d.Connect(Endpoints(*fake_)).ok()) (void)d.Stop();
   });
-  RunResult r = RunPickAndPlace(robot, Plan(c, {{3, 3, 0, 2, 2, 2}, 0}), c, 1, kDeadline);
+  RunResult r = Run(kMiddle, 1);
   operator_stop.join();
   EXPECT_EQ(r.outcome, Outcome::kAborted) << r.status.message();
 }
