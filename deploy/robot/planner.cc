@@ -31,6 +31,16 @@ Motion Gripper(Motion::Kind kind, const char* label) { return {kind, {}, {}, lab
 
 }  // namespace
 
+StatusOr<GridPlacement> PlacementOf(const Size3& item, const Box3& placed) {
+  for (int orientation = 0; orientation < 2; ++orientation)
+    if (Orient(item, orientation) == placed.size()) return GridPlacement{placed, orientation};
+  auto sides = [](const Size3& s) {
+    return std::to_string(s.l) + " x " + std::to_string(s.w) + " x " + std::to_string(s.h);
+  };
+  return InvalidArgument("placed sides " + sides(placed.size()) + " are not the item " +
+                         sides(item) + " at yaw 0 or 90 (a top-down grasp keeps the height)");
+}
+
 Mat3 ToolDownRotation(const Mat3& frame, double yaw) {
   return MatMul(frame, MatMul(RotationZ(yaw), RotationX(kPi)));
 }

@@ -27,6 +27,12 @@ struct GridPlacement {
   int orientation = 0;
 };
 
+// The placement of `item` (its sides as measured, l first) placed as `placed` by the policy:
+// orientation 0 when the placed sides are (l, w, h), 1 when (w, l, h) (0 for a square
+// footprint); InvalidArgument when the placed sides are neither (an orientation that turns
+// the item's height, impossible for this cell).
+StatusOr<GridPlacement> PlacementOf(const Size3& item, const Box3& placed);
+
 struct Motion {
   enum class Kind { kMoveJ, kMoveL, kGripperOpen, kGripperClose };
   Kind kind = Kind::kMoveJ;

@@ -161,5 +161,19 @@ TEST(PlannerTest, RefusesOrientationsATopDownGraspCannotDo) {
       PlanPickPlace(CellConfig{}, FrameAt({0, 0, 0}, 0), kGrasp, {{0, 0, 0, 0, 3, 3}, 0}).ok());
 }
 
+TEST(PlannerTest, PlacementOfAnItem) {
+  StatusOr<GridPlacement> p = PlacementOf({3, 2, 4}, {1, 2, 0, 3, 2, 4});
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->orientation, 0);
+  EXPECT_EQ(p->box, (Box3{1, 2, 0, 3, 2, 4}));
+  p = PlacementOf({3, 2, 4}, {1, 2, 0, 2, 3, 4});
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->orientation, 1);
+  EXPECT_EQ(PlacementOf({2, 2, 4}, {0, 0, 0, 2, 2, 4})->orientation, 0);
+  p = PlacementOf({3, 2, 4}, {0, 0, 0, 3, 4, 2});  // height turned sideways
+  ASSERT_FALSE(p.ok());
+  EXPECT_NE(p.status().message().find("3 x 4 x 2"), std::string::npos) << p.status().message();
+}
+
 }  // namespace
 }  // namespace packtree::deploy::robot
