@@ -54,7 +54,7 @@ StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame&
   if (b.l <= 0 || b.w <= 0 || b.h <= 0) return InvalidArgument("placement has a side <= 0");
   if (!(grasp.box_height_m > 0)) return InvalidArgument("grasp box_height_m must be > 0");
   const double mm = 0.001, u = c.grid_unit_mm;
-  const Mat3 base_z{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
+  const Mat3 base = Transform{}.r;  // the pick side is in the base frame itself
   const Vec3 up{0, 0, 1};
   const double height_mm = grasp.box_height_m / mm;
   const double depth_mm = std::min(c.grasp_depth_mm, height_mm / 2);
@@ -64,7 +64,7 @@ StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame&
   double pick_yaw = WrapAngle(grasp.yaw_rad);
   if (pick_yaw > kPi / 2) pick_yaw -= kPi;
   if (pick_yaw <= -kPi / 2) pick_yaw += kPi;
-  const Mat3 pick_rotation = ToolDownRotation(base_z, pick_yaw);
+  const Mat3 pick_rotation = ToolDownRotation(base, pick_yaw);
   const Vec3 grip = Sub(grasp.top_center_m, Scale(up, depth_mm * mm));
 
   // Place: tool x along the item's l side, so yaw 0 (orientation 0) or 90 degrees in the

@@ -50,7 +50,7 @@ Status CheckPlan(const PickPlacePlan& plan, const CellConfig& c) {
     if (m.kind != Motion::Kind::kMoveJ && m.kind != Motion::Kind::kMoveL) continue;
     const Vec3 p = m.pose.position();
     for (int i = 0; i < 3; ++i)
-      if (p[i] < c.workspace_min_m[i] || p[i] > c.workspace_max_m[i])
+      if (!(p[i] >= c.workspace_min_m[i] && p[i] <= c.workspace_max_m[i]))  // NaN fails too
         return Refuse("'%s' pose %c = %.4f m is outside the workspace [%.4f, %.4f]",
                       m.label.c_str(), "xyz"[i], p[i], c.workspace_min_m[i], c.workspace_max_m[i]);
     const bool joint = m.kind == Motion::Kind::kMoveJ;
@@ -67,15 +67,15 @@ Status CheckPlan(const PickPlacePlan& plan, const CellConfig& c) {
   const double k = c.wall_clearance_mm;
   const double room[2] = {c.container_inner_mm[0], c.container_inner_mm[1]};
   for (int i = 0; i < 2; ++i)
-    if (f[i] < k || f[i + 2] > room[i] - k)
+    if (!(f[i] >= k && f[i + 2] <= room[i] - k))
       return Refuse(
           "at the release the fingers span %.1f..%.1f mm on %c, closer than the wall clearance "
           "%.1f mm to a wall (inner 0..%.1f)",
           f[i], f[i + 2], "xy"[i], k, room[i]);
-  if (plan.grip_width_mm > c.gripper_max_opening_mm)
+  if (!(plan.grip_width_mm <= c.gripper_max_opening_mm))
     return Refuse("the gripped side is %.1f mm, wider than the gripper's opening %.1f mm",
                   plan.grip_width_mm, c.gripper_max_opening_mm);
-  if (plan.approach_bottom_mm < c.container_inner_mm[2])
+  if (!(plan.approach_bottom_mm >= c.container_inner_mm[2]))
     return Refuse("at the place approach the box bottom is %.1f mm, below the rim (%.1f mm)",
                   plan.approach_bottom_mm, c.container_inner_mm[2]);
   return Status::Ok();

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "core/setting.h"
 
 namespace packtree::deploy::robot {
@@ -70,6 +72,18 @@ TEST(SafetyGateTest, Workspace) {
   c = CellConfig{};
   c.workspace_max_m[0] = 0.55;  // the container's far half
   ExpectRefused(CheckPlan(Plan(c, {{6, 3, 0, 3, 2, 2}, 0}), c), "pose x");
+}
+
+TEST(SafetyGateTest, NotANumberNeverPasses) {
+  const CellConfig c;
+  Grasp broken = kGrasp;
+  broken.top_center_m[0] = std::nan("");  // e.g. a failed measurement
+  StatusOr<PickPlacePlan> plan = PlanPickPlace(c, Frame(), broken, {{2, 3, 0, 3, 2, 2}, 0});
+  ASSERT_TRUE(plan.ok());
+  ExpectRefused(CheckPlan(*plan, c), "'pick approach' pose x = nan");
+  PickPlacePlan p = Plan(c, {{2, 3, 0, 3, 2, 2}, 0});
+  p.finger_footprint_mm[3] = std::nan("");
+  ExpectRefused(CheckPlan(p, c), "wall clearance");
 }
 
 TEST(SafetyGateTest, SpeedAndAcceleration) {
