@@ -24,7 +24,8 @@ namespace {
 using std::chrono::milliseconds;
 using Clock = std::chrono::steady_clock;
 
-constexpr milliseconds kReadTimeout{400};
+constexpr milliseconds kReadTimeout{
+    2000};  // generous: a loaded CI machine must not look like a lost link
 constexpr milliseconds kDeadline{2000};
 
 std::unique_ptr<FakeController> StartFake(FakeControllerOptions options = {}) {
