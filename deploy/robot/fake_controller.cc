@@ -37,43 +37,6 @@ struct Connection {
   Clock::time_point next_send;
 };
 
-// What the fake reads from a program: its name, its last move target and its marker.
-struct ParsedProgram {
-  std::string name;
-  bool has_target = false;
-  UrPose target;
-  int marker = 0;
-};
-
-ParsedProgram ParseProgram(const std::string& text) {
-  ParsedProgram p;
-  size_t start = 0;
-  while (start < text.size()) {
-    size_t end = text.find('\n', start);
-    if (end == std::string::npos) end = text.size();
-    std::string line = text.substr(start, end - start);
-    start = end + 1;
-    const size_t first = line.find_first_not_of(" \t");
-    if (first == std::string::npos) continue;
-    line.erase(0, first);
-    double v[6];
-    int marker;
-    char name[128];
-    if (std::sscanf(line.c_str(), "def %127[A-Za-z0-9_]", name) == 1) {
-      if (p.name.empty()) p.name = name;
-    } else if ((line.rfind("movej(p[", 0) == 0 || line.rfind("movel(p[", 0) == 0) &&
-               std::sscanf(line.c_str() + 8, "%lf , %lf , %lf , %lf , %lf , %lf", &v[0], &v[1],
-                           &v[2], &v[3], &v[4], &v[5]) == 6) {
-      p.has_target = true;
-      p.target = {v[0], v[1], v[2], v[3], v[4], v[5]};
-    } else if (std::sscanf(line.c_str(), "write_output_integer_register(%*d , %d )", &marker) ==
-               1) {
-      p.marker = marker;
-    }
-  }
-  return p;
-}
-
 // RTDE type of an output the fake has ("" when it has not).
 std::string OutputType(const std::string& name) {
   static const std::map<std::string, std::string> kOutputs = {
@@ -98,6 +61,34 @@ const char* RobotModeName(int mode) {
 
 }  // namespace
 
+ProgramSummary ParseUrScript(const std::string& text) {
+  ProgramSummary p;
+  size_t start = 0;
+  while (start < text.size()) {
+    size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(start, end - start);
+    start = end + 1;
+    const size_t first = line.find_first_not_of(" \t");
+    if (first == std::string::npos) continue;
+    line.erase(0, first);
+    double v[6];
+    int marker;
+    char name[128];
+    if (std::sscanf(line.c_str(), "def %127[A-Za-z0-9_]", name) == 1) {
+      if (p.name.empty()) p.name = name;
+    } else if ((line.rfind("movej(p[", 0) == 0 || line.rfind("movel(p[", 0) == 0) &&
+               std::sscanf(line.c_str() + 8, "%lf , %lf , %lf , %lf , %lf , %lf", &v[0], &v[1],
+                           &v[2], &v[3], &v[4], &v[5]) == 6) {
+      p.targets.push_back({v[0], v[1], v[2], v[3], v[4], v[5]});
+    } else if (std::sscanf(line.c_str(), "write_output_integer_register(%*d , %d )", &marker) ==
+               1) {
+      p.marker = marker;
+    }
+  }
+  return p;
+}
+
 struct FakeController::Impl {
   FakeControllerOptions options;
   Socket listeners[3];
@@ -116,14 +107,14 @@ struct FakeController::Impl {
   // The running program.
   bool running = false;
   std::string program_name;
-  ParsedProgram current;
+  ProgramSummary current;
   std::string last_program;  // "play" restarts it
   Fault fault = Fault::kNone;
   UrPose from;
   Clock::time_point begin, finish;
 
   void StartProgram(const std::string& text, Clock::time_point now) {
-    current = ParseProgram(text);
+    current = ParseUrScript(text);
     program_name = current.name;
     last_program = text;
     if (robot_mode != kModeRunning || safety_status != kSafetyNormal) return;  // not started
@@ -136,8 +127,8 @@ struct FakeController::Impl {
   }
 
   UrPose PoseAt(double t) const {
-    if (!current.has_target) return from;
-    const UrPose& to = current.target;
+    if (current.targets.empty()) return from;
+    const UrPose& to = current.targets.back();
     auto mix = [t](double a, double b) { return a + (b - a) * t; };
     return {mix(from.x, to.x),   mix(from.y, to.y),   mix(from.z, to.z),
             mix(from.rx, to.rx), mix(from.ry, to.ry), mix(from.rz, to.rz)};
@@ -218,7 +209,9 @@ struct FakeController::Impl {
     if (name == "timestamp") {
       v[0] = std::chrono::duration<double>(now - started).count();
     } else if (name == "actual_TCP_pose" || name == "target_TCP_pose") {
-      const UrPose& p = name == "target_TCP_pose" && running ? current.target : tcp;
+      const UrPose& p = name == "target_TCP_pose" && running && !current.targets.empty()
+                            ? current.targets.back()
+                            : tcp;
       v = {p.x, p.y, p.z, p.rx, p.ry, p.rz};
     } else if (name == "runtime_state") {
       v[0] = running ? kRuntimePlaying : kRuntimeStopped;

@@ -18,6 +18,16 @@
 
 namespace packtree::deploy::robot {
 
+// What the fake reads from a program: the name of its first `def`, every movej / movel pose
+// target in order, and the value of its last `write_output_integer_register(R, N)` (0 if none).
+// Also for tests that check every recorded program (e.g. every target inside the workspace).
+struct ProgramSummary {
+  std::string name;
+  std::vector<UrPose> targets;
+  int marker = 0;
+};
+ProgramSummary ParseUrScript(const std::string& text);
+
 struct FakeControllerOptions {
   std::string address = "127.0.0.1";
   int secondary_port = 0;  // 0: an ephemeral port (tests run in parallel)

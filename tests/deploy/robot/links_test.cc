@@ -189,6 +189,23 @@ TEST_F(RunPickAndPlaceTest, RunsToCompletion) {
     EXPECT_NEAR(end.rz, target.rz, 1e-6);
     ASSERT_EQ(fake_->programs().size(), static_cast<size_t>(marker));
     EXPECT_EQ(fake_->programs().back(), r.script);
+    // The recorded program parses back to the plan's moves (6 decimals), all in the workspace.
+    const ProgramSummary parsed = ParseUrScript(fake_->programs().back());
+    EXPECT_EQ(parsed.name, "packtree_pick_place_" + std::to_string(marker));
+    EXPECT_EQ(parsed.marker, marker);
+    size_t k = 0;
+    for (const Motion& m : plan.motions) {
+      if (m.kind != Motion::Kind::kMoveJ && m.kind != Motion::Kind::kMoveL) continue;
+      ASSERT_LT(k, parsed.targets.size());
+      const UrPose& t = parsed.targets[k++];
+      EXPECT_NEAR(t.y, m.pose.y, 6e-7);  // half the last printed digit, and a rounding
+      EXPECT_NEAR(t.rx, m.pose.rx, 6e-7);
+      for (int i = 0; i < 3; ++i) {
+        EXPECT_GE(t.position()[i], config_.workspace_min_m[i]);
+        EXPECT_LE(t.position()[i], config_.workspace_max_m[i]);
+      }
+    }
+    EXPECT_EQ(k, parsed.targets.size());
   }
   EXPECT_EQ(fake_->completed_programs(), 3);
   EXPECT_FALSE(Received(*fake_, "stop"));
