@@ -18,7 +18,6 @@ using internal::Socket;
 
 namespace {
 
-constexpr int kModePowerOff = 3, kModeIdle = 5, kModeRunning = 7;
 constexpr auto kSendTimeout = std::chrono::milliseconds(50);
 
 enum class Port { kSecondary, kDashboard, kRtde };
@@ -50,9 +49,9 @@ std::string OutputType(const std::string& name) {
 
 const char* RobotModeName(int mode) {
   switch (mode) {
-    case kModePowerOff:
+    case kRobotModePowerOff:
       return "POWER_OFF";
-    case kModeIdle:
+    case kRobotModeIdle:
       return "IDLE";
     default:
       return "RUNNING";
@@ -99,7 +98,7 @@ struct FakeController::Impl {
   mutable std::mutex mu;  // guards everything below (the server thread and the getters)
   std::vector<std::string> programs, commands;
   Fault pending_fault = Fault::kNone;
-  int robot_mode = kModeRunning;
+  int robot_mode = kRobotModeRunning;
   int safety_status = kSafetyNormal;
   UrPose tcp;
   int marker = 0;
@@ -117,7 +116,7 @@ struct FakeController::Impl {
     current = ParseUrScript(text);
     program_name = current.name;
     last_program = text;
-    if (robot_mode != kModeRunning || safety_status != kSafetyNormal) return;  // not started
+    if (robot_mode != kRobotModeRunning || safety_status != kSafetyNormal) return;  // not started
     running = true;
     fault = pending_fault;
     pending_fault = Fault::kNone;
@@ -162,21 +161,21 @@ struct FakeController::Impl {
 
   std::string DashboardReply(const std::string& command, Clock::time_point now) {
     if (command == "power on") {
-      if (robot_mode == kModePowerOff) robot_mode = kModeIdle;
+      if (robot_mode == kRobotModePowerOff) robot_mode = kRobotModeIdle;
       return "Powering on";
     }
     if (command == "power off") {
-      robot_mode = kModePowerOff;
+      robot_mode = kRobotModePowerOff;
       running = false;
       return "Powering off";
     }
     if (command == "brake release") {
-      if (robot_mode == kModePowerOff) return "Failed to execute: brake release";
-      robot_mode = kModeRunning;
+      if (robot_mode == kRobotModePowerOff) return "Failed to execute: brake release";
+      robot_mode = kRobotModeRunning;
       return "Brake releasing";
     }
     if (command == "play") {
-      if (running || last_program.empty() || robot_mode != kModeRunning ||
+      if (running || last_program.empty() || robot_mode != kRobotModeRunning ||
           safety_status != kSafetyNormal)
         return "Failed to execute: play";
       StartProgram(last_program, now);
@@ -323,7 +322,7 @@ StatusOr<std::unique_ptr<FakeController>> FakeController::Start(
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   impl->tcp = options.initial_tcp;
-  impl->robot_mode = options.powered ? kModeRunning : kModePowerOff;
+  impl->robot_mode = options.powered ? kRobotModeRunning : kRobotModePowerOff;
   const int wanted[3] = {options.secondary_port, options.dashboard_port, options.rtde_port};
   for (int i = 0; i < 3; ++i) {
     StatusOr<Socket> s = internal::ListenTcp(options.address, wanted[i], &impl->ports[i]);

@@ -56,11 +56,14 @@ class DashboardClient {
   internal::Link link_;
 };
 
-// RTDE runtime_state and safety_status values packtree reads.
+// RTDE runtime_state, safety_status and robot_mode values packtree reads.
 inline constexpr int kRuntimeStopped = 1;
 inline constexpr int kRuntimePlaying = 2;
 inline constexpr int kSafetyNormal = 1;
 inline constexpr int kSafetyProtectiveStop = 3;
+inline constexpr int kRobotModePowerOff = 3;
+inline constexpr int kRobotModeIdle = 5;
+inline constexpr int kRobotModeRunning = 7;
 
 // The state packtree subscribes to (kStateOutputs, in this order).
 struct RobotState {

@@ -57,7 +57,7 @@ RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellC
   if (before->safety_status == kSafetyProtectiveStop)
     return Finish(std::move(r), Outcome::kProtectiveStop,
                   FailedPrecondition("robot is in a protective stop: nothing sent"));
-  if (before->safety_status != kSafetyNormal || before->robot_mode != 7)
+  if (before->safety_status != kSafetyNormal || before->robot_mode != kRobotModeRunning)
     return Finish(std::move(r), Outcome::kRefused,
                   FailedPrecondition("robot not ready (robot_mode " +
                                      std::to_string(before->robot_mode) + ", safety_status " +

@@ -92,7 +92,7 @@ TEST(RtdeClientTest, HandshakeAndStream) {
   ASSERT_TRUE(a.ok()) << a.status().message();
   EXPECT_EQ(a->runtime_state, kRuntimeStopped);
   EXPECT_EQ(a->safety_status, kSafetyNormal);
-  EXPECT_EQ(a->robot_mode, 7);
+  EXPECT_EQ(a->robot_mode, kRobotModeRunning);
   EXPECT_EQ(a->actual_tcp.z, FakeControllerOptions{}.initial_tcp.z);
   StatusOr<RobotState> b = rtde.ReadState();
   ASSERT_TRUE(b.ok());
@@ -221,7 +221,8 @@ TEST_F(RunPickAndPlaceTest, GateAndRobotStateRefuseBeforeSending) {
   EXPECT_NE(r.status.message().find("wall clearance"), std::string::npos);
   ASSERT_TRUE(robot_->dashboard().Command("power off").ok());
   // Wait until the stream shows it (packages sent before the command are still on their way).
-  for (int i = 0; i < 100 && robot_->rtde().ReadLatestState()->robot_mode == 7; ++i) {
+  for (int i = 0; i < 100 && robot_->rtde().ReadLatestState()->robot_mode == kRobotModeRunning;
+       ++i) {
   }
   r = Run(kMiddle, 1);
   EXPECT_EQ(r.outcome, Outcome::kRefused);
