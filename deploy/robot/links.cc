@@ -164,6 +164,12 @@ StatusOr<RobotState> RtdeClient::ReadLatestState() {
   }
 }
 
+void UrRobot::StopSafely() {
+  if (dashboard_.connected() && dashboard_.Stop().ok()) return;
+  DashboardClient fresh;
+  if (fresh.Connect(endpoints_).ok()) (void)fresh.Stop();
+}
+
 Status UrRobot::Connect() {
   PACKTREE_RETURN_IF_ERROR(dashboard_.Connect(endpoints_));
   return rtde_.Connect(endpoints_);

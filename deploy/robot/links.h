@@ -98,8 +98,20 @@ class RtdeClient {
   rtde::Recipe recipe_;
 };
 
+// What RunPickAndPlace needs from a robot: UrRobot (the links above), or another back end
+// (ur_rtde, once it is packaged; a test double) behind the same calls.
+class RobotLink {
+ public:
+  virtual ~RobotLink() = default;
+  virtual Status Send(const std::string& script) = 0;
+  virtual StatusOr<RobotState> ReadState() = 0;        // the next state, within a timeout
+  virtual StatusOr<RobotState> ReadLatestState() = 0;  // the newest state
+  // Best effort, never fails: the robot ends stopped (program stopped).
+  virtual void StopSafely() = 0;
+};
+
 // The three links to one controller.
-class UrRobot {
+class UrRobot : public RobotLink {
  public:
   explicit UrRobot(UrEndpoints endpoints) : endpoints_(std::move(endpoints)) {}
   // Connects the dashboard and RTDE (the secondary link connects per program).
@@ -107,7 +119,11 @@ class UrRobot {
   const UrEndpoints& endpoints() const { return endpoints_; }
   DashboardClient& dashboard() { return dashboard_; }
   RtdeClient& rtde() { return rtde_; }
-  Status Send(const std::string& script) { return SendProgram(endpoints_, script); }
+  Status Send(const std::string& script) override { return SendProgram(endpoints_, script); }
+  StatusOr<RobotState> ReadState() override { return rtde_.ReadState(); }
+  StatusOr<RobotState> ReadLatestState() override { return rtde_.ReadLatestState(); }
+  // "stop" on the dashboard; when that link is lost, on a fresh connection.
+  void StopSafely() override;
 
  private:
   UrEndpoints endpoints_;

@@ -14,14 +14,6 @@ RunResult Finish(RunResult r, Outcome outcome, Status status) {
   return r;
 }
 
-// Best effort: the robot must end stopped, whatever state the links are in.
-void StopSafely(UrRobot& robot) {
-  DashboardClient& d = robot.dashboard();
-  if (d.connected() && d.Stop().ok()) return;
-  DashboardClient fresh;
-  if (fresh.Connect(robot.endpoints()).ok()) (void)fresh.Stop();
-}
-
 }  // namespace
 
 const char* ToString(Outcome outcome) {
@@ -42,7 +34,7 @@ const char* ToString(Outcome outcome) {
   return "?";
 }
 
-RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellConfig& config,
+RunResult RunPickAndPlace(RobotLink& robot, const PickPlacePlan& plan, const CellConfig& config,
                           int32_t marker, std::chrono::milliseconds deadline) {
   RunResult r;
   const auto end = Clock::now() + deadline;
@@ -51,7 +43,7 @@ RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellC
   if (marker <= 0) return Finish(std::move(r), Outcome::kRefused, InvalidArgument("marker <= 0"));
   r.script = GenerateUrScript(plan, config, marker);
 
-  StatusOr<RobotState> before = robot.rtde().ReadLatestState();
+  StatusOr<RobotState> before = robot.ReadLatestState();
   if (!before.ok()) return Finish(std::move(r), Outcome::kLostConnection, before.status());
   r.last_state = *before;
   if (before->safety_status == kSafetyProtectiveStop)
@@ -69,19 +61,19 @@ RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellC
 
   const Status sent = robot.Send(r.script);
   if (!sent.ok()) {
-    StopSafely(robot);
+    robot.StopSafely();
     return Finish(std::move(r), Outcome::kLostConnection, sent);
   }
   bool seen_playing = false;
   while (true) {
-    StatusOr<RobotState> s = robot.rtde().ReadState();
+    StatusOr<RobotState> s = robot.ReadState();
     if (!s.ok()) {
-      StopSafely(robot);
+      robot.StopSafely();
       return Finish(std::move(r), Outcome::kLostConnection, s.status());
     }
     r.last_state = *s;
     if (s->safety_status == kSafetyProtectiveStop) {
-      StopSafely(robot);
+      robot.StopSafely();
       return Finish(
           std::move(r), Outcome::kProtectiveStop,
           FailedPrecondition("protective stop during pick-and-place " + std::to_string(marker)));
@@ -90,13 +82,13 @@ RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellC
       return Finish(std::move(r), Outcome::kDone, Status::Ok());
     if (s->runtime_state == kRuntimePlaying) seen_playing = true;
     if (seen_playing && s->runtime_state == kRuntimeStopped) {
-      StopSafely(robot);
+      robot.StopSafely();
       return Finish(std::move(r), Outcome::kAborted,
                     FailedPrecondition("pick-and-place " + std::to_string(marker) +
                                        " stopped without its completion marker"));
     }
     if (Clock::now() >= end) {
-      StopSafely(robot);
+      robot.StopSafely();
       return Finish(
           std::move(r), Outcome::kTimeout,
           FailedPrecondition("pick-and-place " + std::to_string(marker) + " not finished within " +

@@ -34,9 +34,9 @@ struct RunResult {
 // Gates `plan` (CheckPlan), sends its URScript with `marker` (> 0, different from the robot's
 // current marker register), and waits until the program's marker appears with the runtime
 // stopped, a protective stop, a lost link, an abort, or `deadline` from now. `robot` must be
-// connected. On every failure after sending it sends "stop" on the dashboard (reconnecting once
-// if that link was lost); the robot is left stopped.
-RunResult RunPickAndPlace(UrRobot& robot, const PickPlacePlan& plan, const CellConfig& config,
+// connected. On every failure after sending it calls robot.StopSafely() (UrRobot: "stop" on
+// the dashboard, reconnecting once if that link was lost); the robot is left stopped.
+RunResult RunPickAndPlace(RobotLink& robot, const PickPlacePlan& plan, const CellConfig& config,
                           int32_t marker, std::chrono::milliseconds deadline);
 
 }  // namespace packtree::deploy::robot

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -155,6 +156,82 @@ TEST(FakeControllerTest, RecordsEveryProgramOnTheSecondaryPort) {
   std::stringstream text2;
   text2 << recorded.rdbuf();
   EXPECT_EQ(text2.str(), programs[1]);
+}
+
+// A scripted robot: each read returns the next state of `states` (the last one repeats), or an
+// IoError at index `fail_at`; it records what was sent and whether it was stopped.
+class ScriptedRobot : public RobotLink {
+ public:
+  std::vector<RobotState> states;
+  size_t fail_at = SIZE_MAX;
+  std::vector<std::string> sent;
+  int stops = 0;
+  Status Send(const std::string& script) override {
+    sent.push_back(script);
+    return Status::Ok();
+  }
+  StatusOr<RobotState> ReadState() override {
+    if (next_ == fail_at) return IoError("scripted: link lost");
+    const RobotState s = states[std::min(next_, states.size() - 1)];
+    ++next_;
+    return s;
+  }
+  StatusOr<RobotState> ReadLatestState() override { return ReadState(); }
+  void StopSafely() override { ++stops; }
+
+ private:
+  size_t next_ = 0;
+};
+
+RobotState State(int runtime, int marker, int safety = kSafetyNormal) {
+  RobotState s;
+  s.runtime_state = runtime;
+  s.marker = marker;
+  s.safety_status = safety;
+  s.robot_mode = kRobotModeRunning;
+  return s;
+}
+
+TEST(RunPickAndPlaceLogicTest, EachStateSequenceGivesItsOutcome) {
+  const CellConfig c;
+  const PickPlacePlan plan = Plan(c, {{3, 3, 0, 2, 2, 2}, 0});
+  const int S = kRuntimeStopped, P = kRuntimePlaying;
+  struct Case {
+    std::vector<RobotState> states;
+    size_t fail_at;
+    Outcome outcome;
+    int stops;
+    size_t sent;
+  };
+  const Case cases[] = {
+      {{State(S, 0), State(S, 0), State(P, 0), State(P, 0), State(S, 5)},
+       SIZE_MAX,
+       Outcome::kDone,
+       0,
+       1},
+      {{State(S, 0), State(S, 5)}, SIZE_MAX, Outcome::kDone, 0, 1},  // too quick to see playing
+      {{State(S, 0), State(P, 0), State(S, 0)}, SIZE_MAX, Outcome::kAborted, 1, 1},
+      {{State(S, 0), State(P, 0), State(P, 0, kSafetyProtectiveStop)},
+       SIZE_MAX,
+       Outcome::kProtectiveStop,
+       1,
+       1},
+      {{State(S, 0), State(P, 0)}, 3, Outcome::kLostConnection, 1, 1},
+      {{State(S, 0)}, 0, Outcome::kLostConnection, 0, 0},  // lost before sending
+      {{State(S, 0, kSafetyProtectiveStop)}, SIZE_MAX, Outcome::kProtectiveStop, 0, 0},
+      {{State(S, 5)}, SIZE_MAX, Outcome::kRefused, 0, 0},  // marker already there
+      {{State(S, 0), State(P, 0)}, SIZE_MAX, Outcome::kTimeout, 1, 1},
+  };
+  for (size_t k = 0; k < std::size(cases); ++k) {
+    ScriptedRobot robot;
+    robot.states = cases[k].states;
+    robot.fail_at = cases[k].fail_at;
+    const RunResult r = RunPickAndPlace(robot, plan, c, 5, milliseconds(30));
+    EXPECT_EQ(r.outcome, cases[k].outcome) << "case " << k << ": " << r.status.message();
+    EXPECT_EQ(robot.stops, cases[k].stops) << "case " << k;
+    EXPECT_EQ(robot.sent.size(), cases[k].sent) << "case " << k;
+    EXPECT_EQ(r.ok(), r.status.ok()) << "case " << k;
+  }
 }
 
 // A fake controller and a robot connected to it.
