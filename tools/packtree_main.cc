@@ -37,6 +37,9 @@ int main(int argc, char** argv) {
   packtree::cli::AddRenderCommand(app, run);
   packtree::cli::AddPhysicsCommand(app, run);
   packtree::cli::AddMeasureAccuracyCommand(app, run);
+#ifdef PACKTREE_HAVE_DEPLOY_ROBOT
+  packtree::cli::AddRobotCommands(app, run);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
