@@ -39,5 +39,8 @@ void AddPlotCommand(CLI::App& app, std::function<int()>& run);
 void AddRenderCommand(CLI::App& app, std::function<int()>& run);
 // `packtree physics` (tools/physics_command.cc; fails with a message without physics/).
 void AddPhysicsCommand(CLI::App& app, std::function<int()>& run);
+// `packtree export` and `packtree bundle check|bench` (tools/export_command.cc; built with
+// deploy/runtime, PACKTREE_HAVE_DEPLOY_RUNTIME).
+void AddExportCommand(CLI::App& app, std::function<int()>& run);
 
 }  // namespace packtree::cli

@@ -36,6 +36,9 @@ int main(int argc, char** argv) {
   packtree::cli::AddReplayCommand(app, run);
   packtree::cli::AddRenderCommand(app, run);
   packtree::cli::AddPhysicsCommand(app, run);
+#ifdef PACKTREE_HAVE_DEPLOY_RUNTIME
+  packtree::cli::AddExportCommand(app, run);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

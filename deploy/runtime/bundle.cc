@@ -1,0 +1,542 @@
+#include "deploy/runtime/bundle.h"
+
+#include <fcntl.h>
+#include <hdf5.h>
+#include <openssl/evp.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <utility>
+
+#include "core/environment.h"
+#include "core/evaluate.h"
+#include "core/random.h"
+#include "model/checkpoint.h"
+#include "model/model_spec.h"
+#include "model/network_policy.h"
+#include "model/internal/hdf5_util.h"
+
+namespace packtree::deploy {
+namespace {
+
+using model::internal::FixedStringType;
+using model::internal::Handle;
+
+constexpr char kFormat[] = "packtree-bundle";
+constexpr char kTrailerMagic[8] = {'P', 'K', 'T', 'R', 'B', 'N', 'D', 'L'};
+
+std::string Format(const char* spec, double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, spec, v);
+  return buf;
+}
+
+// ---- the trailer ----
+
+void PutLe(unsigned char* out, uint64_t v, int bytes) {
+  for (int i = 0; i < bytes; ++i) out[i] = static_cast<unsigned char>(v >> (8 * i));
+}
+uint64_t GetLe(const unsigned char* in, int bytes) {
+  uint64_t v = 0;
+  for (int i = 0; i < bytes; ++i) v |= uint64_t{in[i]} << (8 * i);
+  return v;
+}
+
+bool ReadWholeFile(const std::string& path, std::string* out) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  out->clear();
+  char buf[1 << 16];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out->append(buf, n);
+  const bool ok = !std::ferror(f);
+  std::fclose(f);
+  return ok;
+}
+
+bool EndsInTrailer(const std::string& bytes) {
+  return bytes.size() >= kBundleTrailerBytes &&
+         std::memcmp(bytes.data() + bytes.size() - kBundleTrailerBytes, kTrailerMagic,
+                     sizeof kTrailerMagic) == 0;
+}
+
+// Checks the trailer of `bytes` (the whole file): OK when the HDF5 part bytes[0, N) hashes to the
+// stored SHA-256; *hdf5_bytes = N, *digest = that SHA-256.
+Status CheckTrailer(const std::string& where, const std::string& bytes, size_t* hdf5_bytes,
+                    std::array<uint8_t, 32>* digest) {
+  if (!EndsInTrailer(bytes))
+    return DataLoss(where + "no bundle trailer at the end (truncated, or not a packtree bundle)");
+  const auto* t =
+      reinterpret_cast<const unsigned char*>(bytes.data()) + bytes.size() - kBundleTrailerBytes;
+  const uint64_t length = GetLe(t + 8, 8);
+  const uint32_t version = static_cast<uint32_t>(GetLe(t + 48, 4));
+  if (version != kBundleTrailerVersion)
+    return FailedPrecondition(where + "bundle trailer version " + std::to_string(version) +
+                              ", this runtime reads version " +
+                              std::to_string(kBundleTrailerVersion));
+  const size_t held = bytes.size() - kBundleTrailerBytes;
+  if (length != held)
+    return DataLoss(where + "the trailer records " + std::to_string(length) +
+                    " bytes of HDF5 data, the file holds " + std::to_string(held) +
+                    " (truncated or spliced)");
+  *digest = Sha256(bytes.data(), held);
+  if (std::memcmp(digest->data(), t + 16, 32) != 0) {
+    std::array<uint8_t, 32> stored;
+    std::memcpy(stored.data(), t + 16, 32);
+    return DataLoss(where + "SHA-256 mismatch (stored " + HexDigest(stored).substr(0, 16) +
+                    "..., computed " + HexDigest(*digest).substr(0, 16) +
+                    "...): the file is damaged");
+  }
+  *hdf5_bytes = held;
+  return Status::Ok();
+}
+
+// ---- HDF5 writing ----
+
+struct Writer {
+  hid_t file;
+  hid_t dcpl;  // time tracking off: the same Bundle gives the same bytes
+  bool ok = true;
+
+  void Vector(const char* name, hid_t file_type, hid_t mem_type, const void* data, size_t n) {
+    if (!ok) return;
+    const hsize_t dims = n;
+    Handle space(H5Screate_simple(1, &dims, nullptr), H5Sclose);
+    Handle ds(H5Dcreate2(file, name, file_type, space.get(), H5P_DEFAULT, dcpl, H5P_DEFAULT),
+              H5Dclose);
+    ok = ds.valid() &&
+         (n == 0 || H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0);
+  }
+  void Strings(const char* name, const std::vector<std::string>& values) {
+    size_t width = 1;
+    for (const auto& v : values) width = std::max(width, v.size());
+    std::vector<char> buffer(width * values.size(), '\0');
+    for (size_t i = 0; i < values.size(); ++i)
+      std::memcpy(buffer.data() + i * width, values[i].data(), values[i].size());
+    Handle type = FixedStringType(width);
+    Vector(name, type.get(), type.get(), buffer.data(), values.size());
+  }
+  void Int(const char* name, int32_t value) {
+    if (!ok) return;
+    Handle space(H5Screate(H5S_SCALAR), H5Sclose);
+    Handle attr(H5Acreate2(file, name, H5T_STD_I32LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+                H5Aclose);
+    ok = attr.valid() && H5Awrite(attr.get(), H5T_NATIVE_INT32, &value) >= 0;
+  }
+  void String(const char* name, const std::string& value) {
+    if (ok) ok = model::internal::WriteStringAttribute(file, name, value).ok();
+  }
+};
+
+// ---- HDF5 reading (after the SHA-256 matched: the file is the one the exporter wrote, so the
+// checks here are for a file of another schema or from another writer, not for damage) ----
+
+struct Reader {
+  hid_t file;
+  std::string where;    // "bundle PATH: "
+  uint64_t file_bytes;  // no dataset is larger than the file (uncompressed)
+  Status status;
+
+  bool Fail(const std::string& what) {
+    if (status.ok()) status = DataLoss(where + what);
+    return false;
+  }
+  // The 1-D dataset `name` of width-byte elements: its length, or -1 (status set).
+  int64_t Open1d(const char* name, size_t width, Handle* ds) {
+    if (!status.ok()) return -1;
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) return Fail(std::string("missing dataset ") + name);
+    *ds = Handle(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    Handle space(ds->valid() ? H5Dget_space(ds->get()) : -1, H5Sclose);
+    hsize_t n = 0;
+    if (!space.valid() || H5Sget_simple_extent_ndims(space.get()) != 1 ||
+        H5Sget_simple_extent_dims(space.get(), &n, nullptr) < 0)
+      return Fail(std::string("dataset ") + name + " is not 1-D");
+    if (n > file_bytes / std::max<size_t>(width, 1))
+      return Fail(std::string("dataset ") + name + " claims more elements than the file holds");
+    return static_cast<int64_t>(n);
+  }
+  template <typename T>
+  void Vector(const char* name, hid_t mem_type, std::vector<T>* out) {
+    Handle ds;
+    const int64_t n = Open1d(name, sizeof(T), &ds);
+    if (n < 0) return;
+    out->resize(n);
+    if (n > 0 && H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out->data()) < 0)
+      Fail(std::string("cannot read dataset ") + name);
+  }
+  void Strings(const char* name, std::vector<std::string>* out) {
+    Handle ds;
+    const int64_t n = Open1d(name, 1, &ds);
+    if (n < 0) return;
+    Handle type(H5Dget_type(ds.get()), H5Tclose);
+    if (!type.valid() || H5Tget_class(type.get()) != H5T_STRING ||
+        H5Tis_variable_str(type.get()) > 0) {
+      Fail(std::string("dataset ") + name + " is not a list of fixed-length strings");
+      return;
+    }
+    const size_t width = H5Tget_size(type.get());
+    std::vector<char> buffer(width * n + 1, '\0');
+    if (n > 0 && H5Dread(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()) < 0) {
+      Fail(std::string("cannot read dataset ") + name);
+      return;
+    }
+    out->clear();
+    for (int64_t i = 0; i < n; ++i) out->emplace_back(buffer.data() + i * width, strnlen(buffer.data() + i * width, width));
+  }
+  void Int(const char* name, int32_t* out) {
+    if (!status.ok()) return;
+    if (H5Aexists(file, name) <= 0) {
+      Fail(std::string("missing attribute ") + name);
+      return;
+    }
+    Handle attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
+    Handle space(attr.valid() ? H5Aget_space(attr.get()) : -1, H5Sclose);
+    if (!space.valid() || H5Sget_simple_extent_npoints(space.get()) != 1 ||
+        H5Aread(attr.get(), H5T_NATIVE_INT32, out) < 0)
+      Fail(std::string("attribute ") + name + " is not one integer");
+  }
+  void String(const char* name, std::string* out) {
+    if (!status.ok()) return;
+    StatusOr<std::string> v = model::internal::ReadStringAttribute(file, name, file_bytes);
+    if (!v.ok()) {
+      Fail(v.status().code() == StatusCode::kNotFound ? std::string("missing attribute ") + name
+                                                      : v.status().message());
+      return;
+    }
+    *out = std::move(v).value();
+  }
+};
+
+// The golden episodes as flat columns (the file's layout).
+struct GoldenColumns {
+  std::vector<uint64_t> seeds;                 // (G)
+  std::vector<int32_t> item_counts, placed;    // (G)
+  std::vector<int32_t> items;                  // (3 * I) l, w, h of every item, episode by episode
+  std::vector<float> densities;                // (I)
+  std::vector<int32_t> placements;             // (6 * P) x, y, z, l, w, h
+};
+
+GoldenColumns Flatten(const std::vector<GoldenEpisode>& golden) {
+  GoldenColumns c;
+  for (const GoldenEpisode& g : golden) {
+    c.seeds.push_back(g.seed);
+    c.item_counts.push_back(static_cast<int32_t>(g.items.size()));
+    c.placed.push_back(static_cast<int32_t>(g.placements.size()));
+    for (const Item& it : g.items) {
+      c.items.insert(c.items.end(), {it.size.l, it.size.w, it.size.h});
+      c.densities.push_back(it.density);
+    }
+    for (const Box3& b : g.placements)
+      c.placements.insert(c.placements.end(), {b.x, b.y, b.z, b.l, b.w, b.h});
+  }
+  return c;
+}
+
+// One episode's counts are consistent: every item placed, or all but the last.
+bool GoldenCountsOk(int64_t items, int64_t placed) {
+  return items >= 1 && (placed == items || placed == items - 1);
+}
+
+Status Unflatten(const std::string& where, const GoldenColumns& c, std::vector<GoldenEpisode>* out) {
+  const size_t g = c.seeds.size();
+  if (g == 0) return DataLoss(where + "no golden episodes (golden_seeds is empty)");
+  if (c.item_counts.size() != g || c.placed.size() != g)
+    return DataLoss(where + "golden_seeds, golden_item_counts and golden_placed_counts differ in "
+                            "length");
+  if (c.items.size() != 3 * c.densities.size())
+    return DataLoss(where + "golden_items holds " + std::to_string(c.items.size()) +
+                    " values for " + std::to_string(c.densities.size()) + " densities (3 each)");
+  if (c.placements.size() % 6 != 0)
+    return DataLoss(where + "golden_placements is not a list of 6-value placements");
+  size_t item = 0, placement = 0;
+  out->assign(g, {});
+  for (size_t e = 0; e < g; ++e) {
+    GoldenEpisode& ep = (*out)[e];
+    ep.seed = c.seeds[e];
+    if (!GoldenCountsOk(c.item_counts[e], c.placed[e]))
+      return DataLoss(where + "golden episode " + std::to_string(e) + " has " +
+                      std::to_string(c.item_counts[e]) + " items and " +
+                      std::to_string(c.placed[e]) + " placements (expected all, or all but the "
+                                                    "last)");
+    if (item + c.item_counts[e] > c.densities.size() ||
+        6 * (placement + c.placed[e]) > c.placements.size())
+      return DataLoss(where + "golden episode " + std::to_string(e) +
+                      " runs past the end of golden_items or golden_placements");
+    for (int32_t i = 0; i < c.item_counts[e]; ++i, ++item)
+      ep.items.push_back(
+          {{c.items[3 * item], c.items[3 * item + 1], c.items[3 * item + 2]}, c.densities[item]});
+    for (int32_t i = 0; i < c.placed[e]; ++i, ++placement) {
+      const int32_t* p = c.placements.data() + 6 * placement;
+      ep.placements.push_back({p[0], p[1], p[2], p[3], p[4], p[5]});
+    }
+  }
+  if (item != c.densities.size() || 6 * placement != c.placements.size())
+    return DataLoss(where + "golden_items or golden_placements hold more than the episodes' counts");
+  return Status::Ok();
+}
+
+Status CheckShapes(const std::string& where, const Bundle& b, StatusCode code) {
+  const size_t k = b.param_names.size();
+  if (b.param_rows.size() != k || b.param_cols.size() != k)
+    return Status(code, where + "param_names, param_rows and param_cols differ in length");
+  int64_t total = 0;
+  for (size_t i = 0; i < k; ++i) {
+    if (b.param_rows[i] < 0 || b.param_cols[i] < 0)
+      return Status(code, where + "tensor '" + b.param_names[i] + "' has a negative shape");
+    total += int64_t{b.param_rows[i]} * b.param_cols[i];
+  }
+  if (total != static_cast<int64_t>(b.params.size()))
+    return Status(code, where + "the shapes cover " + std::to_string(total) +
+                            " parameters, params holds " + std::to_string(b.params.size()));
+  return Status::Ok();
+}
+
+}  // namespace
+
+std::array<uint8_t, 32> Sha256(const void* data, size_t n) {
+  std::array<uint8_t, 32> digest{};
+  unsigned int length = 0;
+  const int ok = EVP_Digest(data, n, digest.data(), &length, EVP_sha256(), nullptr);
+  PACKTREE_CHECK(ok == 1 && length == digest.size());
+  return digest;
+}
+
+std::string HexDigest(const std::array<uint8_t, 32>& digest) {
+  static const char kHex[] = "0123456789abcdef";
+  std::string s;
+  for (uint8_t b : digest) {
+    s.push_back(kHex[b >> 4]);
+    s.push_back(kHex[b & 15]);
+  }
+  return s;
+}
+
+std::vector<std::string> SettingKeys(const Setting& s) {
+  const auto i = [](int64_t v) { return std::to_string(v); };
+  return {
+      "bin=" + i(s.bin.l) + "x" + i(s.bin.w) + "x" + i(s.bin.h),
+      "orientations=" + i(s.orientation_count),
+      std::string("stability=") + ToString(s.stability),
+      std::string("scheme=") + ToString(s.scheme),
+      std::string("items.kind=") + ToString(s.items.kind),
+      "items.side_min=" + i(s.items.side_min),
+      "items.side_max=" + i(s.items.side_max),
+      "items.side_step=" + i(s.items.side_step),
+      "items.height_step=" + i(s.items.height_step),
+      "items.sequence_length=" + i(s.items.sequence_length),
+      std::string("items.density_kind=") +
+          (s.items.density_kind == DensityKind::kConstant ? "constant" : "uniform01"),
+      "items.density=" + Format("%.9g", s.items.density),
+      "capacity.max_items=" + i(s.capacity.max_items),
+      "capacity.max_ems=" + i(s.capacity.max_ems),
+      "capacity.max_candidates=" + i(s.capacity.max_candidates),
+      "capacity.max_proposals=" + i(s.capacity.max_proposals),
+      "capacity.max_anchors=" + i(s.capacity.max_anchors),
+      "capacity.max_supporters=" + i(s.capacity.max_supporters),
+      "capacity.max_support_edges=" + i(s.capacity.max_support_edges),
+      "reward.alpha=" + Format("%.17g", s.reward.alpha),
+      "reward.beta=" + Format("%.17g", s.reward.beta),
+      "fc_stride=" + i(s.fc_stride),
+      std::string("fc_range=") + (s.fc_range == FcRange::kFull ? "full" : "reference"),
+  };
+}
+
+StatusOr<Setting> SettingFromKeys(const std::string& name, const std::vector<std::string>& keys) {
+  Setting s;
+  s.name = name;
+  for (const std::string& kv : keys) PACKTREE_RETURN_IF_ERROR(ApplyOverride(s, kv));
+  PACKTREE_RETURN_IF_ERROR(s.Validate());
+  return s;
+}
+
+StatusOr<Bundle> BundleFromCheckpoint(const std::string& path, const Setting& setting,
+                                      int golden_episodes, uint64_t golden_seed,
+                                      std::vector<std::string>* notes) {
+  if (golden_episodes < 1)
+    return InvalidArgument("golden episodes: " + std::to_string(golden_episodes) +
+                           " (a bundle needs at least one)");
+  PACKTREE_ASSIGN_OR_RETURN(model::Checkpoint ckpt, model::LoadCheckpoint(path));
+  PACKTREE_ASSIGN_OR_RETURN(model::ModelConfig config,
+                            model::ModelConfig::FromJson(ckpt.config_json, path));
+  // The policy eval runs (it also checks that the network of the config fits the parameters).
+  PACKTREE_ASSIGN_OR_RETURN(std::unique_ptr<Policy> policy,
+                            model::LoadNetworkPolicy(path, setting, notes));
+  PACKTREE_ASSIGN_OR_RETURN(model::ModelSpec spec, model::ModelSpec::FromConfig(config));
+
+  Bundle b;
+  const size_t slash = path.find_last_of('/');
+  b.source = slash == std::string::npos ? path : path.substr(slash + 1);
+  b.setting_name = setting.name;
+  b.setting_definition = setting.Definition();
+  b.setting_keys = SettingKeys(setting);
+  nlohmann::json j = nlohmann::json::object();
+  ForEachModelConfigField(config, [&](const char* key, const auto& field) { j[key] = field; });
+  b.model_json = j.dump();
+  b.proposals = spec.denoiser.has_value() && ckpt.proposals_from_update >= 0;
+  b.param_names = std::move(ckpt.param_names);
+  b.param_rows = std::move(ckpt.param_rows);
+  b.param_cols = std::move(ckpt.param_cols);
+  b.params = std::move(ckpt.params);
+
+  Environment env(setting);
+  for (int k = 0; k < golden_episodes; ++k) {
+    PACKTREE_ASSIGN_OR_RETURN(ItemSequence items, GenerateSequence(setting, golden_seed, k));
+    GoldenEpisode g;
+    g.seed = TestEpisodeSeed(golden_seed, k);
+    PACKTREE_ASSIGN_OR_RETURN(EpisodeResult r, RunEpisode(env, *policy, items, g.seed, true));
+    g.placements = std::move(r.placements);
+    items.resize(std::min(items.size(), g.placements.size() + 1));  // up to the full container
+    g.items = std::move(items);
+    b.golden.push_back(std::move(g));
+  }
+  return b;
+}
+
+Status SealBundleFile(const std::string& path) {
+  const std::string where = "bundle " + path + ": ";
+  std::string bytes;
+  if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file to seal it");
+  size_t length = bytes.size();
+  if (EndsInTrailer(bytes)) {
+    const uint64_t old = GetLe(reinterpret_cast<const unsigned char*>(bytes.data()) + length -
+                                   kBundleTrailerBytes + 8,
+                               8);
+    if (old <= length - kBundleTrailerBytes) length = old;  // replace the old trailer
+  }
+  unsigned char trailer[kBundleTrailerBytes];
+  std::memcpy(trailer, kTrailerMagic, sizeof kTrailerMagic);
+  PutLe(trailer + 8, length, 8);
+  const std::array<uint8_t, 32> digest = Sha256(bytes.data(), length);
+  std::memcpy(trailer + 16, digest.data(), digest.size());
+  PutLe(trailer + 48, kBundleTrailerVersion, 4);
+  if (::truncate(path.c_str(), static_cast<off_t>(length)) != 0)
+    return IoError(where + "cannot rewrite the trailer");
+  std::FILE* f = std::fopen(path.c_str(), "ab");
+  if (!f) return IoError(where + "cannot open to append the trailer");
+  const bool ok = std::fwrite(trailer, 1, sizeof trailer, f) == sizeof trailer;
+  if (std::fclose(f) != 0 || !ok) return IoError(where + "cannot append the trailer (disk full?)");
+  return Status::Ok();
+}
+
+Status WriteBundle(const std::string& path, const Bundle& b) {
+  model::internal::SilenceHdf5Errors();
+  const std::string where = "bundle " + path + ": ";
+  PACKTREE_RETURN_IF_ERROR(CheckShapes(where, b, StatusCode::kInvalidArgument));
+  for (size_t e = 0; e < b.golden.size(); ++e)
+    if (!GoldenCountsOk(static_cast<int64_t>(b.golden[e].items.size()),
+                        static_cast<int64_t>(b.golden[e].placements.size())))
+      return InvalidArgument(where + "golden episode " + std::to_string(e) +
+                             ": placements must cover every item, or all but the last");
+  const GoldenColumns c = Flatten(b.golden);
+  const std::string temp = path + ".tmp." + std::to_string(::getpid());
+  bool ok;
+  {
+    Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+    H5Pset_obj_track_times(fcpl.get(), false);
+    Handle file(H5Fcreate(temp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose);
+    if (!file.valid()) return IoError(where + "cannot create " + temp);
+    Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+    H5Pset_obj_track_times(dcpl.get(), false);
+    Writer w{file.get(), dcpl.get()};
+    w.String("format", kFormat);
+    w.Int("schema_version", kBundleSchemaVersion);
+    w.String("source", b.source);
+    w.String("setting_name", b.setting_name);
+    w.String("setting_definition", b.setting_definition);
+    w.Strings("setting_keys", b.setting_keys);
+    w.String("model_json", b.model_json);
+    w.Int("proposals", b.proposals ? 1 : 0);
+    w.Strings("param_names", b.param_names);
+    w.Vector("param_rows", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_rows.data(),
+             b.param_rows.size());
+    w.Vector("param_cols", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_cols.data(),
+             b.param_cols.size());
+    w.Vector("params", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, b.params.data(), b.params.size());
+    w.Vector("golden_seeds", H5T_STD_U64LE, H5T_NATIVE_UINT64, c.seeds.data(), c.seeds.size());
+    w.Vector("golden_item_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.item_counts.data(),
+             c.item_counts.size());
+    w.Vector("golden_placed_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placed.data(),
+             c.placed.size());
+    w.Vector("golden_items", H5T_STD_I32LE, H5T_NATIVE_INT32, c.items.data(), c.items.size());
+    w.Vector("golden_densities", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, c.densities.data(),
+             c.densities.size());
+    w.Vector("golden_placements", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placements.data(),
+             c.placements.size());
+    ok = w.ok && file.Close() >= 0;
+  }
+  if (ok) ok = SealBundleFile(temp).ok();
+  if (ok) {  // the bytes must be on disk before the rename makes them the bundle
+    const int fd = ::open(temp.c_str(), O_RDONLY);
+    ok = fd >= 0 && ::fsync(fd) == 0;
+    if (fd >= 0) ::close(fd);
+  }
+  if (!ok || std::rename(temp.c_str(), path.c_str()) != 0) {
+    std::remove(temp.c_str());
+    return IoError(where + "cannot write (disk full or folder not writable?)");
+  }
+  return Status::Ok();
+}
+
+StatusOr<Bundle> ReadBundle(const std::string& path, std::string* sha256) {
+  model::internal::SilenceHdf5Errors();
+  const std::string where = "bundle " + path + ": ";
+  if (!model::internal::FileExists(path)) return NotFound(where + "no such file");
+  std::string bytes;
+  if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file");
+  size_t n = 0;
+  std::array<uint8_t, 32> digest;
+  PACKTREE_RETURN_IF_ERROR(CheckTrailer(where, bytes, &n, &digest));
+  if (sha256) *sha256 = HexDigest(digest);
+  // HDF5 parses the verified bytes themselves (a file image in memory), not the file again.
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  if (H5Pset_fapl_core(fapl.get(), 1 << 16, 0) < 0 ||
+      H5Pset_file_image(fapl.get(), bytes.data(), n) < 0)
+    return IoError(where + "cannot set up HDF5's in-memory file");
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
+  if (!file.valid()) return DataLoss(where + "not a readable HDF5 file");
+  Reader r{file.get(), where, n, Status::Ok()};
+  std::string format;
+  r.String("format", &format);
+  if (!r.status.ok() || format != kFormat)
+    return InvalidArgument(where + "not a packtree bundle (attribute format is not '" + kFormat +
+                           "')");
+  int32_t schema = 0;
+  r.Int("schema_version", &schema);
+  if (!r.status.ok()) return r.status;
+  if (schema != kBundleSchemaVersion)
+    return FailedPrecondition(where + "schema version " + std::to_string(schema) +
+                              ", this runtime reads version " +
+                              std::to_string(kBundleSchemaVersion));
+  Bundle b;
+  int32_t proposals = 0;
+  GoldenColumns c;
+  r.String("source", &b.source);
+  r.String("setting_name", &b.setting_name);
+  r.String("setting_definition", &b.setting_definition);
+  r.Strings("setting_keys", &b.setting_keys);
+  r.String("model_json", &b.model_json);
+  r.Int("proposals", &proposals);
+  r.Strings("param_names", &b.param_names);
+  r.Vector("param_rows", H5T_NATIVE_INT32, &b.param_rows);
+  r.Vector("param_cols", H5T_NATIVE_INT32, &b.param_cols);
+  r.Vector("params", H5T_NATIVE_FLOAT, &b.params);
+  r.Vector("golden_seeds", H5T_NATIVE_UINT64, &c.seeds);
+  r.Vector("golden_item_counts", H5T_NATIVE_INT32, &c.item_counts);
+  r.Vector("golden_placed_counts", H5T_NATIVE_INT32, &c.placed);
+  r.Vector("golden_items", H5T_NATIVE_INT32, &c.items);
+  r.Vector("golden_densities", H5T_NATIVE_FLOAT, &c.densities);
+  r.Vector("golden_placements", H5T_NATIVE_INT32, &c.placements);
+  if (!r.status.ok()) return r.status;
+  if (proposals != 0 && proposals != 1)
+    return DataLoss(where + "attribute proposals is " + std::to_string(proposals) +
+                    " (expected 0 or 1)");
+  b.proposals = proposals == 1;
+  PACKTREE_RETURN_IF_ERROR(CheckShapes(where, b, StatusCode::kDataLoss));
+  PACKTREE_RETURN_IF_ERROR(Unflatten(where, c, &b.golden));
+  return b;
+}
+
+}  // namespace packtree::deploy
