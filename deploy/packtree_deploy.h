@@ -27,8 +27,9 @@ extern "C" {
 
 /* Return codes. */
 #define PT_OK 0
-#define PT_FULL 1 /* pt_decide: no feasible placement: the container is full, the episode is over
-                     and the item is not packed (pt_reset starts a new container) */
+#define PT_FULL                                                                     \
+  1 /* pt_decide: no feasible placement: the container is full, the episode is over \
+       and the item is not packed (pt_reset starts a new container) */
 #define PT_ERR_ARGUMENT -1   /* a null pointer, or an item that is invalid for the setting */
 #define PT_ERR_STATE -2      /* a call out of order (see each function) */
 #define PT_ERR_INFEASIBLE -3 /* pt_observe: the placement fails the scheme's feasibility test */
@@ -51,9 +52,9 @@ typedef struct pt_placement {
 
 /* What a bundle is for (pt_info). Strings are NUL-terminated (cut to fit if longer). */
 typedef struct pt_bundle_info {
-  char setting[64];         /* the setting's name, e.g. "pct-s1" */
-  char definition[256];     /* its definition (bin, orientations, stability, scheme, items) */
-  char sha256[65];          /* the bundle's SHA-256 (hex), for logs */
+  char setting[64];     /* the setting's name, e.g. "pct-s1" */
+  char definition[256]; /* its definition (bin, orientations, stability, scheme, items) */
+  char sha256[65];      /* the bundle's SHA-256 (hex), for logs */
   int32_t bin_l, bin_w, bin_h;
   int32_t orientation_count; /* 1, 2 or 6 */
   int32_t schema_version;    /* of the bundle file */

@@ -75,11 +75,11 @@ int RunCheck(const BundleOptions& o) {
   StatusOr<std::unique_ptr<deploy::Runtime>> rt = deploy::Runtime::Open(o.bundle);
   if (!rt.ok()) return Fail(rt.status());
   const deploy::BundleInfo& i = (*rt)->info();
-  std::printf("OK %s: %s (%s), schema %d, %d golden episodes (%lld decisions) reproduced, "
-              "sha256 %s\n",
-              o.bundle.c_str(), i.setting_name.c_str(), i.setting_definition.c_str(),
-              i.schema_version, i.golden_episodes, static_cast<long long>(i.golden_decisions),
-              i.sha256.c_str());
+  std::printf(
+      "OK %s: %s (%s), schema %d, %d golden episodes (%lld decisions) reproduced, "
+      "sha256 %s\n",
+      o.bundle.c_str(), i.setting_name.c_str(), i.setting_definition.c_str(), i.schema_version,
+      i.golden_episodes, static_cast<long long>(i.golden_decisions), i.sha256.c_str());
   return 0;
 }
 
@@ -121,11 +121,16 @@ int RunBench(const BundleOptions& o) {
   const double p50 = Quantile(micros, 0.5), p99 = Quantile(micros, 0.99), max = micros.back();
   const deploy::BundleInfo& i = rt.info();
   if (o.json) {
-    nlohmann::json j = {{"bundle", o.bundle},          {"setting", i.setting_name},
-                        {"proposals", i.proposals},    {"episodes", o.episodes},
-                        {"seed", o.seed},              {"decisions", micros.size()},
-                        {"proposal_decisions", proposals}, {"p50_us", p50},
-                        {"p99_us", p99},               {"max_us", max},
+    nlohmann::json j = {{"bundle", o.bundle},
+                        {"setting", i.setting_name},
+                        {"proposals", i.proposals},
+                        {"episodes", o.episodes},
+                        {"seed", o.seed},
+                        {"decisions", micros.size()},
+                        {"proposal_decisions", proposals},
+                        {"p50_us", p50},
+                        {"p99_us", p99},
+                        {"max_us", max},
                         {"mean_us", mean}};
     std::printf("%s\n", j.dump().c_str());
   } else {
@@ -133,9 +138,10 @@ int RunBench(const BundleOptions& o) {
                 "p99(us)", "max(us)", "mean(us)");
     std::printf("%-12s %9lld %10zu %9.1f %9.1f %9.1f %9.1f\n", i.setting_name.c_str(),
                 static_cast<long long>(o.episodes), micros.size(), p50, p99, max, mean);
-    std::printf("(one thread; a decision = candidate generation + network%s; %lld chose a "
-                "proposal)\n",
-                i.proposals ? " + proposals" : "", static_cast<long long>(proposals));
+    std::printf(
+        "(one thread; a decision = candidate generation + network%s; %lld chose a "
+        "proposal)\n",
+        i.proposals ? " + proposals" : "", static_cast<long long>(proposals));
   }
   return 0;
 }
@@ -143,8 +149,9 @@ int RunBench(const BundleOptions& o) {
 }  // namespace
 
 void AddExportCommand(CLI::App& app, std::function<int()>& run) {
-  auto* cmd = app.add_subcommand("export", "Write a robot bundle from a checkpoint "
-                                           "(docs/deploy_runtime.md)");
+  auto* cmd = app.add_subcommand("export",
+                                 "Write a robot bundle from a checkpoint "
+                                 "(docs/deploy_runtime.md)");
   auto opt = std::make_shared<ExportOptions>();
   cmd->add_option("checkpoint", opt->checkpoint, "Checkpoint FILE.h5")->required();
   cmd->add_option("--out", opt->out, "Bundle file to write (atomically)")->required();
@@ -163,7 +170,8 @@ void AddExportCommand(CLI::App& app, std::function<int()>& run) {
   auto* bundle = app.add_subcommand("bundle", "Check or benchmark a robot bundle");
   bundle->require_subcommand(1);
   auto bopt = std::make_shared<BundleOptions>();
-  auto* check = bundle->add_subcommand("check", "Open and verify a bundle: one line, OK or why not");
+  auto* check =
+      bundle->add_subcommand("check", "Open and verify a bundle: one line, OK or why not");
   check->add_option("bundle", bopt->bundle, "Bundle file")->required();
   check->callback([bopt, &run] { run = [bopt] { return RunCheck(*bopt); }; });
   auto* bench = bundle->add_subcommand(

@@ -15,9 +15,9 @@
 #include "core/evaluate.h"
 #include "core/random.h"
 #include "model/checkpoint.h"
+#include "model/internal/hdf5_util.h"
 #include "model/model_spec.h"
 #include "model/network_policy.h"
-#include "model/internal/hdf5_util.h"
 
 namespace packtree::deploy {
 namespace {
@@ -147,7 +147,8 @@ struct Reader {
   // The 1-D dataset `name` of width-byte elements: its length, or -1 (status set).
   int64_t Open1d(const char* name, size_t width, Handle* ds) {
     if (!status.ok()) return -1;
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) return Fail(std::string("missing dataset ") + name);
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
+      return Fail(std::string("missing dataset ") + name);
     *ds = Handle(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
     Handle space(ds->valid() ? H5Dget_space(ds->get()) : -1, H5Sclose);
     hsize_t n = 0;
@@ -184,7 +185,8 @@ struct Reader {
       return;
     }
     out->clear();
-    for (int64_t i = 0; i < n; ++i) out->emplace_back(buffer.data() + i * width, strnlen(buffer.data() + i * width, width));
+    for (int64_t i = 0; i < n; ++i)
+      out->emplace_back(buffer.data() + i * width, strnlen(buffer.data() + i * width, width));
   }
   void Int(const char* name, int32_t* out) {
     if (!status.ok()) return;
@@ -212,11 +214,11 @@ struct Reader {
 
 // The golden episodes as flat columns (the file's layout).
 struct GoldenColumns {
-  std::vector<uint64_t> seeds;                 // (G)
-  std::vector<int32_t> item_counts, placed;    // (G)
-  std::vector<int32_t> items;                  // (3 * I) l, w, h of every item, episode by episode
-  std::vector<float> densities;                // (I)
-  std::vector<int32_t> placements;             // (6 * P) x, y, z, l, w, h
+  std::vector<uint64_t> seeds;               // (G)
+  std::vector<int32_t> item_counts, placed;  // (G)
+  std::vector<int32_t> items;                // (3 * I) l, w, h of every item, episode by episode
+  std::vector<float> densities;              // (I)
+  std::vector<int32_t> placements;           // (6 * P) x, y, z, l, w, h
 };
 
 GoldenColumns Flatten(const std::vector<GoldenEpisode>& golden) {
@@ -240,12 +242,14 @@ bool GoldenCountsOk(int64_t items, int64_t placed) {
   return items >= 1 && (placed == items || placed == items - 1);
 }
 
-Status Unflatten(const std::string& where, const GoldenColumns& c, std::vector<GoldenEpisode>* out) {
+Status Unflatten(const std::string& where, const GoldenColumns& c,
+                 std::vector<GoldenEpisode>* out) {
   const size_t g = c.seeds.size();
   if (g == 0) return DataLoss(where + "no golden episodes (golden_seeds is empty)");
   if (c.item_counts.size() != g || c.placed.size() != g)
-    return DataLoss(where + "golden_seeds, golden_item_counts and golden_placed_counts differ in "
-                            "length");
+    return DataLoss(where +
+                    "golden_seeds, golden_item_counts and golden_placed_counts differ in "
+                    "length");
   if (c.items.size() != 3 * c.densities.size())
     return DataLoss(where + "golden_items holds " + std::to_string(c.items.size()) +
                     " values for " + std::to_string(c.densities.size()) + " densities (3 each)");
@@ -259,8 +263,9 @@ Status Unflatten(const std::string& where, const GoldenColumns& c, std::vector<G
     if (!GoldenCountsOk(c.item_counts[e], c.placed[e]))
       return DataLoss(where + "golden episode " + std::to_string(e) + " has " +
                       std::to_string(c.item_counts[e]) + " items and " +
-                      std::to_string(c.placed[e]) + " placements (expected all, or all but the "
-                                                    "last)");
+                      std::to_string(c.placed[e]) +
+                      " placements (expected all, or all but the "
+                      "last)");
     if (item + c.item_counts[e] > c.densities.size() ||
         6 * (placement + c.placed[e]) > c.placements.size())
       return DataLoss(where + "golden episode " + std::to_string(e) +
@@ -274,7 +279,8 @@ Status Unflatten(const std::string& where, const GoldenColumns& c, std::vector<G
     }
   }
   if (item != c.densities.size() || 6 * placement != c.placements.size())
-    return DataLoss(where + "golden_items or golden_placements hold more than the episodes' counts");
+    return DataLoss(where +
+                    "golden_items or golden_placements hold more than the episodes' counts");
   return Status::Ok();
 }
 
@@ -364,7 +370,6 @@ StatusOr<Bundle> BundleFromCheckpoint(const std::string& path, const Setting& se
   // The policy eval runs (it also checks that the network of the config fits the parameters).
   PACKTREE_ASSIGN_OR_RETURN(std::unique_ptr<Policy> policy,
                             model::LoadNetworkPolicy(path, setting, notes));
-  PACKTREE_ASSIGN_OR_RETURN(model::ModelSpec spec, model::ModelSpec::FromConfig(config));
 
   Bundle b;
   const size_t slash = path.find_last_of('/');
@@ -375,7 +380,8 @@ StatusOr<Bundle> BundleFromCheckpoint(const std::string& path, const Setting& se
   nlohmann::json j = nlohmann::json::object();
   ForEachModelConfigField(config, [&](const char* key, const auto& field) { j[key] = field; });
   b.model_json = j.dump();
-  b.proposals = spec.denoiser.has_value() && ckpt.proposals_from_update >= 0;
+  // As LoadNetworkPolicy and NetworkPolicy decide it (diffusion_samples > 0: a denoiser).
+  b.proposals = config.diffusion_samples > 0 && ckpt.proposals_from_update >= 0;
   b.param_names = std::move(ckpt.param_names);
   b.param_rows = std::move(ckpt.param_rows);
   b.param_cols = std::move(ckpt.param_cols);
@@ -401,9 +407,8 @@ Status SealBundleFile(const std::string& path) {
   if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file to seal it");
   size_t length = bytes.size();
   if (EndsInTrailer(bytes)) {
-    const uint64_t old = GetLe(reinterpret_cast<const unsigned char*>(bytes.data()) + length -
-                                   kBundleTrailerBytes + 8,
-                               8);
+    const uint64_t old = GetLe(
+        reinterpret_cast<const unsigned char*>(bytes.data()) + length - kBundleTrailerBytes + 8, 8);
     if (old <= length - kBundleTrailerBytes) length = old;  // replace the old trailer
   }
   unsigned char trailer[kBundleTrailerBytes];
@@ -495,7 +500,9 @@ StatusOr<Bundle> ReadBundle(const std::string& path, std::string* sha256) {
   if (H5Pset_fapl_core(fapl.get(), 1 << 16, 0) < 0 ||
       H5Pset_file_image(fapl.get(), bytes.data(), n) < 0)
     return IoError(where + "cannot set up HDF5's in-memory file");
-  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
+  // The core driver refuses a name that exists on disk; below a regular file none can.
+  const std::string image_name = path + "/in-memory-image";
+  Handle file(H5Fopen(image_name.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
   if (!file.valid()) return DataLoss(where + "not a readable HDF5 file");
   Reader r{file.get(), where, n, Status::Ok()};
   std::string format;

@@ -120,8 +120,7 @@ int pt_decide(pt_handle* h, int32_t l, int32_t w, int32_t height, double density
     packtree::Item item{{l, w, height}, static_cast<float>(density)};
     auto d = h->runtime->Decide(item);
     if (!d.ok()) return Finish(h, d.status(), CodeOf(d.status()));
-    if (!d->has_value())
-      return Finish(h, Status::Ok(), PT_FULL);
+    if (!d->has_value()) return Finish(h, Status::Ok(), PT_FULL);
     ToC(**d, out);
     return Finish(h, Status::Ok(), PT_OK);
   });
@@ -138,7 +137,8 @@ int pt_observe(pt_handle* h, const pt_placement* made) {
     p.orientation = made->orientation;
     const Status st = h->runtime->Observe(p);
     // Observe's only argument errors are placements the feasibility test refuses.
-    return Finish(h, st, st.code() == StatusCode::kInvalidArgument ? PT_ERR_INFEASIBLE : CodeOf(st));
+    return Finish(h, st,
+                  st.code() == StatusCode::kInvalidArgument ? PT_ERR_INFEASIBLE : CodeOf(st));
   });
 }
 

@@ -1,6 +1,7 @@
 #include "deploy/runtime/runtime.h"
 
 #include <cmath>
+#include <cstdio>
 #include <utility>
 #include <vector>
 
@@ -12,14 +13,17 @@
 namespace packtree::deploy {
 namespace {
 
+// (snprintf: GCC 12 warns falsely (-Wrestrict) on a chain of std::string + with literals.)
 std::string Describe(const Box3& b) {
-  const auto i = [](int32_t v) { return std::to_string(v); };
-  return "(" + i(b.x) + "," + i(b.y) + "," + i(b.z) + " size " + i(b.l) + "x" + i(b.w) + "x" +
-         i(b.h) + ")";
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "(%d,%d,%d size %dx%dx%d)", b.x, b.y, b.z, b.l, b.w, b.h);
+  return buf;
 }
 
 std::string Describe(const Size3& s) {
-  return std::to_string(s.l) + "x" + std::to_string(s.w) + "x" + std::to_string(s.h);
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%dx%dx%d", s.l, s.w, s.h);
+  return buf;
 }
 
 std::string Describe(const std::optional<Placement>& p) {
@@ -30,12 +34,16 @@ std::string Describe(const std::optional<Placement>& p) {
 std::string LayoutDifference(const Bundle& b, const model::PolicyModel& net) {
   const std::vector<std::string> names = net.ParamNames();
   const std::vector<int32_t> rows = net.ParamRows(), cols = net.ParamCols();
-  const auto shape = [](int32_t r, int32_t c) { return std::to_string(r) + "x" + std::to_string(c); };
+  const auto shape = [](int32_t r, int32_t c) {
+    return std::to_string(r) + "x" + std::to_string(c);
+  };
   for (size_t i = 0; i < names.size() && i < b.param_names.size(); ++i)
     if (names[i] != b.param_names[i] || rows[i] != b.param_rows[i] || cols[i] != b.param_cols[i])
       return "tensor " + std::to_string(i) + " is '" + b.param_names[i] + "' " +
-             shape(b.param_rows[i], b.param_cols[i]) + " in the bundle, the network of model_json "
-             "expects '" + names[i] + "' " + shape(rows[i], cols[i]);
+             shape(b.param_rows[i], b.param_cols[i]) +
+             " in the bundle, the network of model_json "
+             "expects '" +
+             names[i] + "' " + shape(rows[i], cols[i]);
   if (names.size() != b.param_names.size())
     return "the bundle has " + std::to_string(b.param_names.size()) +
            " tensors, the network of model_json " + std::to_string(names.size());
@@ -70,8 +78,7 @@ StatusOr<std::unique_ptr<Runtime>> Runtime::Open(const std::string& path) {
   {
     const model::PolicyModel probe(*spec, *rt->setting_, 1, false);
     const std::string difference = LayoutDifference(b, probe);
-    if (!difference.empty())
-      return FailedPrecondition(where + "parameter layout: " + difference);
+    if (!difference.empty()) return FailedPrecondition(where + "parameter layout: " + difference);
   }
   rt->info_.path = path;
   rt->info_.source = b.source;
@@ -147,30 +154,31 @@ StatusOr<std::optional<Placement>> Runtime::Decide(Item item) {
 }
 
 Status Runtime::Observe(const Placement& made) {
-  if (!pending_) return FailedPrecondition("observe: no decision waits for a placement (decide first)");
+  if (!pending_)
+    return FailedPrecondition("observe: no decision waits for a placement (decide first)");
   const Item& item = env_->current_item();
   const Box3& p = made.box;
   const std::string what = "observe: placement " + Describe(p) + " of item " +
                            std::to_string(env_->item_index()) + " (" + Describe(item.size) + ")";
-  if (made.orientation >= 0 &&
-      (made.orientation >= setting_->orientation_count || Orient(item.size, made.orientation) != p.size()))
+  if (made.orientation >= 0 && (made.orientation >= setting_->orientation_count ||
+                                Orient(item.size, made.orientation) != p.size()))
     return InvalidArgument(what + ": orientation " + std::to_string(made.orientation) +
                            (made.orientation >= setting_->orientation_count
                                 ? " is not allowed (the setting has " +
                                       std::to_string(setting_->orientation_count) + ")"
                                 : " gives sides " + Describe(Orient(item.size, made.orientation))));
-  StatusOr<StepResult> step;
   const Decision& d = pending_->decision;
-  if (p == pending_->placement.box) {  // as decided: applied exactly as core's RunEpisode does
-    step = d.candidate >= 0 ? env_->ApplyDecision(d.candidate) : env_->ApplyPlacement(p, true);
-  } else {  // another placement: the scheme's own test (AdmitPlacement) on an empty set
+  const bool as_decided = p == pending_->placement.box;
+  if (!as_decided) {  // another placement: the scheme's own test (AdmitPlacement) on an empty set
     check_->Clear();
     const AdmitResult r = AdmitPlacement(env_->state(), item, p, env_->workspace(),
                                          CandidateSource::kScheme, check_.get());
     if (r != AdmitResult::kAdmitted)
       return InvalidArgument(what + " fails the scheme's feasibility test: " + ToString(r));
-    step = env_->ApplyPlacement(p, true);
   }
+  // As decided: applied exactly as core's RunEpisode applies a decision.
+  StatusOr<StepResult> step = as_decided && d.candidate >= 0 ? env_->ApplyDecision(d.candidate)
+                                                             : env_->ApplyPlacement(p, true);
   if (!step.ok()) {
     if (env_->done()) {  // a capacity error ends the episode
       running_ = false;

@@ -25,8 +25,8 @@ namespace packtree::deploy {
 struct Bundle;  // bundle.h
 
 struct Placement {
-  Box3 box;              // front-left-bottom corner and the sides as placed (grid units)
-  int orientation = -1;  // the lowest orientation id giving the sides (-1 in Observe: derive)
+  Box3 box;                    // front-left-bottom corner and the sides as placed (grid units)
+  int orientation = -1;        // the lowest orientation id giving the sides (-1 in Observe: derive)
   bool from_proposal = false;  // the diffusion proposer's placement was chosen
 };
 

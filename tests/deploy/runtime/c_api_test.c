@@ -12,22 +12,22 @@
 
 static int failures = 0;
 
-#define CHECK(cond)                                                  \
-  do {                                                               \
-    if (!(cond)) {                                                   \
+#define CHECK(cond)                                                            \
+  do {                                                                         \
+    if (!(cond)) {                                                             \
       fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-      ++failures;                                                    \
-    }                                                                \
+      ++failures;                                                              \
+    }                                                                          \
   } while (0)
 
-#define CHECK_CODE(expr, want)                                                          \
-  do {                                                                                  \
-    int got_ = (expr);                                                                  \
-    if (got_ != (want)) {                                                               \
+#define CHECK_CODE(expr, want)                                                           \
+  do {                                                                                   \
+    int got_ = (expr);                                                                   \
+    if (got_ != (want)) {                                                                \
       fprintf(stderr, "%s:%d: %s returned %s, expected %s\n", __FILE__, __LINE__, #expr, \
-              pt_code_name(got_), pt_code_name(want));                                  \
-      ++failures;                                                                       \
-    }                                                                                   \
+              pt_code_name(got_), pt_code_name(want));                                   \
+      ++failures;                                                                        \
+    }                                                                                    \
   } while (0)
 
 /* Writes a copy of `from` to `to` with byte `at` (from the start) flipped. */
@@ -159,7 +159,7 @@ static void CallErrors(pt_handle* h) {
   CHECK_CODE(pt_decide(h, 1, 1, 1, 0.0, &p), PT_OK);
   if (!(p.x == bad.x && p.y == bad.y)) {
     CHECK_CODE(pt_observe(h, &bad), PT_ERR_INFEASIBLE);
-    CHECK(strstr(pt_last_error(h), "not-landed") != NULL);
+    CHECK(strstr(pt_last_error(h), "not at the landing height") != NULL);
   }
   CHECK_CODE(pt_observe(h, &p), PT_OK);
 }
@@ -191,7 +191,8 @@ static void BitIdentityWithEval(pt_handle* h, const char* expected_path) {
     CHECK_CODE(code, PT_OK);
     if (code != PT_OK) break;
     if (p.x != x || p.y != y || p.z != z || p.l != pl || p.w != pw || p.h != ph) {
-      fprintf(stderr, "episode %d line %d: eval placed (%d,%d,%d %dx%dx%d), the API (%d,%d,%d %dx%dx%d)\n",
+      fprintf(stderr,
+              "episode %d line %d: eval placed (%d,%d,%d %dx%dx%d), the API (%d,%d,%d %dx%dx%d)\n",
               episode, lines, x, y, z, pl, pw, ph, p.x, p.y, p.z, p.l, p.w, p.h);
       ++failures;
     }

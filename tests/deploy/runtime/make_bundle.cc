@@ -25,8 +25,9 @@ int Fail(const packtree::Status& st) {
 int main(int argc, char** argv) {
   using namespace packtree;
   if (argc != 6) {
-    std::fprintf(stderr, "usage: deploy_make_bundle CHECKPOINT SETTING OUT_BUNDLE OUT_EXPECTED "
-                         "EPISODES\n");
+    std::fprintf(stderr,
+                 "usage: deploy_make_bundle CHECKPOINT SETTING OUT_BUNDLE OUT_EXPECTED "
+                 "EPISODES\n");
     return 2;
   }
   const std::string checkpoint = argv[1];

@@ -2,6 +2,8 @@
 // with its reason for each way a bundle can be bad; decisions bit-identical with eval's path
 // (core's RunEpisode with the checkpoint's NetworkPolicy) over whole episodes, with and without
 // a diffusion proposer; every error path of Decide / Observe.
+#include "deploy/runtime/runtime.h"
+
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
@@ -15,7 +17,6 @@
 #include "core/evaluate.h"
 #include "core/random.h"
 #include "deploy/runtime/bundle.h"
-#include "deploy/runtime/runtime.h"
 #include "model/checkpoint.h"
 #include "model/network_policy.h"
 #include "model/policy_model.h"
@@ -92,8 +93,10 @@ TEST(SettingKeys, RebuildEveryPresetExactly) {
   for (const std::string& name : NamedSettingNames()) {
     Setting s = *NamedSetting(name);
     if (s.items.kind == ItemSourceKind::kFile) continue;  // needs its file, not a robot setting
-    for (const std::string& extra : {"", "reward.alpha=0.1", "items.density=0.3"}) {
-      if (*extra) ASSERT_TRUE(ApplyOverride(s, extra).ok());
+    for (const char* extra : {"", "reward.alpha=0.1", "items.density=0.3"}) {
+      if (*extra) {
+        ASSERT_TRUE(ApplyOverride(s, extra).ok());
+      }
       StatusOr<Setting> back = SettingFromKeys(name, SettingKeys(s));
       ASSERT_TRUE(back.ok()) << name << ": " << back.status().message();
       EXPECT_EQ(SettingKeys(*back), SettingKeys(s)) << name;
@@ -144,10 +147,10 @@ TEST_F(BundleTest, RoundTripIsExactAndTheBytesAreDeterministic) {
   const size_t n = bytes.size() - kBundleTrailerBytes;
   EXPECT_EQ(sha, HexDigest(Sha256(bytes.data(), n)));
   EXPECT_EQ(bytes.substr(n, 8), "PKTRBNDL");
-  EXPECT_EQ(bytes.compare(n + 16, 32, std::string(reinterpret_cast<const char*>(
-                                                      Sha256(bytes.data(), n).data()),
-                                                  32)),
-            0);
+  EXPECT_EQ(
+      bytes.compare(n + 16, 32,
+                    std::string(reinterpret_cast<const char*>(Sha256(bytes.data(), n).data()), 32)),
+      0);
   // The network's keys only, none of the trainer's.
   const nlohmann::json j = nlohmann::json::parse(back->model_json);
   EXPECT_TRUE(j.contains("dim") && j.contains("encoder") && j.contains("diffusion_samples"));
@@ -209,8 +212,8 @@ TEST_F(BundleTest, EditedFilesAreRefusedWithTheReason) {
   // Another format.
   const std::string format = EditedCopy("format.h5", [](hid_t f) {
     H5Adelete(f, "format");
-    H5Aclose(H5Acreate2(f, "format", H5T_STD_I32LE, H5Screate(H5S_SCALAR), H5P_DEFAULT,
-                        H5P_DEFAULT));
+    H5Aclose(
+        H5Acreate2(f, "format", H5T_STD_I32LE, H5Screate(H5S_SCALAR), H5P_DEFAULT, H5P_DEFAULT));
   });
   EXPECT_NE(Refusal(format).find("not a packtree bundle"), std::string::npos);
   // Each missing field is named.
@@ -233,22 +236,28 @@ TEST_F(BundleTest, ChangedContentIsRefusedWithTheReason) {
     return p;
   };
   // A changed golden answer: the runtime's decision differs at that item.
-  const std::string golden = written("golden.h5", [](Bundle& b) { b.golden[1].placements[2].x ^= 1; });
+  const std::string golden =
+      written("golden.h5", [](Bundle& b) { b.golden[1].placements[2].x ^= 1; });
   EXPECT_NE(Refusal(golden).find("golden episode 1, item 2: the bundle expects"),
             std::string::npos);
   // A golden episode that claims a full container where the runtime places the item.
-  const std::string full = written("full.h5", [](Bundle& b) { b.golden[0].placements.resize(3); b.golden[0].items.resize(4); });
+  const std::string full = written("full.h5", [](Bundle& b) {
+    b.golden[0].placements.resize(3);
+    b.golden[0].items.resize(4);
+  });
   EXPECT_NE(Refusal(full).find("golden episode 0, item 3: the bundle expects no placement"),
             std::string::npos);
   // A definition that the keys do not give; keys that are not a setting.
   const std::string def = written("definition.h5", [](Bundle& b) { b.setting_definition += "!"; });
   EXPECT_NE(Refusal(def).find("setting_keys define"), std::string::npos);
-  const std::string keys = written("keys.h5", [](Bundle& b) { b.setting_keys.push_back("orientations=4"); });
+  const std::string keys =
+      written("keys.h5", [](Bundle& b) { b.setting_keys.push_back("orientations=4"); });
   EXPECT_NE(Refusal(keys).find("setting_keys: override 'orientations'"), std::string::npos);
   // Weights of another network.
   const std::string layout = written("layout.h5", [](Bundle& b) { b.param_names[1] += "x"; });
   EXPECT_NE(Refusal(layout).find("parameter layout: tensor 1 is"), std::string::npos);
-  const std::string json = written("json.h5", [](Bundle& b) { b.model_json = "{\"dim\": \"wide\"}"; });
+  const std::string json =
+      written("json.h5", [](Bundle& b) { b.model_json = "{\"dim\": \"wide\"}"; });
   EXPECT_NE(Refusal(json).find("field 'dim' has the wrong type"), std::string::npos);
   // WriteBundle refuses what it could not read back.
   Bundle bad = *bundle_;
@@ -260,17 +269,18 @@ TEST_F(BundleTest, ChangedContentIsRefusedWithTheReason) {
 }
 
 // Plays `count` generated sequences of `setting` (eval's --seed `seed`) with eval's path and with
-// the runtime, and compares every placement and where each episode ends. Returns the number of
-// runtime decisions that chose a proposal.
-int64_t ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::string& bundle,
-                                 const Setting& setting, int count, uint64_t seed) {
+// the runtime, and compares every placement and where each episode ends. proposals (optional)
+// receives the number of runtime decisions that chose a proposal.
+void ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::string& bundle,
+                              const Setting& setting, int count, uint64_t seed,
+                              int64_t* proposals = nullptr) {
   StatusOr<std::unique_ptr<Policy>> policy = model::LoadNetworkPolicy(checkpoint, setting);
   EXPECT_TRUE(policy.ok()) << policy.status().message();
   StatusOr<std::unique_ptr<Runtime>> rt = Runtime::Open(bundle);
   EXPECT_TRUE(rt.ok()) << rt.status().message();
-  if (!policy.ok() || !rt.ok()) return 0;
+  if (!policy.ok() || !rt.ok()) return;
   Environment env(setting);
-  int64_t proposals = 0;
+  int64_t chosen = 0;
   for (int k = 0; k < count; ++k) {
     const ItemSequence items = *GenerateSequence(setting, seed, k);
     const uint64_t episode_seed = TestEpisodeSeed(seed, k);
@@ -286,7 +296,7 @@ int64_t ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::strin
         full = true;
         break;
       }
-      proposals += (*d)->from_proposal;
+      chosen += (*d)->from_proposal;
       placed.push_back((*d)->box);
       ASSERT_TRUE((*rt)->Observe(**d).ok());
     }
@@ -294,7 +304,7 @@ int64_t ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::strin
     EXPECT_EQ(full, eval->placements.size() < items.size()) << "sequence " << k;
     EXPECT_EQ((*rt)->environment().utilization(), eval->utilization) << "sequence " << k;
   }
-  return proposals;
+  if (proposals) *proposals = chosen;
 }
 
 TEST_F(BundleTest, DecisionsAreBitIdenticalWithEvalOverWholeEpisodes) {
@@ -350,10 +360,11 @@ TEST_F(BundleTest, WithAProposerTheDecisionsAreBitIdenticalToo) {
     EXPECT_TRUE((*rt)->info().has_proposer);
     EXPECT_TRUE((*rt)->info().proposals);
   }
-  const int64_t proposals = ExpectRuntimeMatchesEval(ckpt, path, *setting_, 6, 1);
-  RecordProperty("proposal_decisions", static_cast<int>(proposals));
-  // The proposer's samples differ per episode seed: a proposal chosen with one seed need not be
-  // chosen with another, so the same sequence under two seeds must be decided per seed.
+  int64_t proposals = 0;
+  ExpectRuntimeMatchesEval(ckpt, path, *setting_, 6, 1, &proposals);
+  // Some decisions chose a proposal (else this test would not cover the second pass's choice;
+  // the random network does so in a few of its decisions).
+  EXPECT_GT(proposals, 0);
   std::printf("proposal decisions in 6 episodes: %lld\n", static_cast<long long>(proposals));
 }
 
@@ -383,9 +394,10 @@ TEST_F(BundleTest, CallsOutOfOrderAndBadItemsAreErrorsThatChangeNothing) {
     const char* reason;
   };
   const Case cases[] = {
-      {[](Placement& p) { p.box.z += 1; }, "not-landed"},
-      {[](Placement& p) { p.box.x = 10 - p.box.l + 1; }, "outside"},
-      {[](Placement& p) { p.box.h = 2; }, "orientation"},
+      {[](Placement& p) { p.box.z += 1; }, "not at the landing height"},
+      {[](Placement& p) { p.box.x = 10 - p.box.l + 1; }, "outside the bin"},
+      {[](Placement& p) { p.box.h = 2, p.orientation = -1; },
+       "not the item in an allowed orientation"},
       {[](Placement& p) { p.orientation = 3; }, "is not allowed"},
       {[](Placement& p) { p.orientation = 1 - p.orientation; }, "gives sides"},
   };
