@@ -4,11 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "core/formats.h"
 #include "core/item_source.h"
 #include "core/random.h"
 #include "deploy/runtime/bundle.h"
@@ -29,7 +31,7 @@ struct ExportOptions {
 };
 
 struct BundleOptions {
-  std::string bundle;
+  std::string bundle, dump;
   int64_t episodes = 200;
   uint64_t seed = 1;
   bool json = false;
@@ -83,11 +85,32 @@ int RunCheck(const BundleOptions& o) {
   return 0;
 }
 
-// The q-quantile (0 < q <= 1) of sorted values: the smallest value with at least q of them at or
-// below it.
-double Quantile(const std::vector<double>& sorted, double q) {
-  const size_t rank = static_cast<size_t>(std::ceil(q * static_cast<double>(sorted.size())));
-  return sorted[std::max<size_t>(rank, 1) - 1];
+// Percentiles of latency samples (microseconds): p is the smallest sample with at least that
+// share of the samples at or below it.
+struct Latency {
+  double p50 = 0, p99 = 0, max = 0, mean = 0;
+};
+Latency Summarize(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const auto quantile = [&](double q) {
+    const size_t rank = static_cast<size_t>(std::ceil(q * static_cast<double>(v.size())));
+    return v[std::max<size_t>(rank, 1) - 1];
+  };
+  Latency l;
+  for (double x : v) l.mean += x;
+  l.mean /= static_cast<double>(v.size());
+  l.p50 = quantile(0.5);
+  l.p99 = quantile(0.99);
+  l.max = v.back();
+  return l;
+}
+
+// The CPU time this thread has used, in microseconds (time spent preempted by other processes
+// does not count, unlike the wall clock).
+double ThreadCpuMicros() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e6 + static_cast<double>(t.tv_nsec) * 1e-3;
 }
 
 int RunBench(const BundleOptions& o) {
@@ -96,51 +119,61 @@ int RunBench(const BundleOptions& o) {
   if (!rt_or.ok()) return Fail(rt_or.status());
   deploy::Runtime& rt = **rt_or;
   using Clock = std::chrono::steady_clock;
-  std::vector<double> micros;  // (decisions) one Decide each: candidates, network, proposals
+  // (decisions) one Decide each (candidates, network, proposals): wall clock and thread CPU time.
+  std::vector<double> wall, cpu;
   int64_t proposals = 0;
+  PlacementFile placements;  // --dump: eval --dump's file for the same sequences and seed
   for (int64_t k = 0; k < o.episodes; ++k) {
+    placements.ids.push_back(k);
+    placements.placements.emplace_back();
     StatusOr<ItemSequence> items = GenerateSequence(rt.setting(), o.seed, k);
     if (!items.ok()) return Fail(items.status());
     rt.Reset(TestEpisodeSeed(o.seed, k));
     for (const Item& item : *items) {
+      const double c0 = ThreadCpuMicros();
       const auto t0 = Clock::now();
       StatusOr<std::optional<deploy::Placement>> d = rt.Decide(item);
       const auto t1 = Clock::now();
+      cpu.push_back(ThreadCpuMicros() - c0);
+      wall.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       if (!d.ok()) return Fail(d.status());
-      micros.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       if (!d->has_value()) break;
       proposals += (*d)->from_proposal;
+      placements.placements.back().push_back((*d)->box);
       Status st = rt.Observe(**d);
       if (!st.ok()) return Fail(st);
     }
   }
-  std::sort(micros.begin(), micros.end());
-  double mean = 0;
-  for (double v : micros) mean += v;
-  mean /= static_cast<double>(micros.size());
-  const double p50 = Quantile(micros, 0.5), p99 = Quantile(micros, 0.99), max = micros.back();
+  if (!o.dump.empty()) {
+    Status st = WritePlacementsCsv(o.dump, placements);
+    if (!st.ok()) return Fail(st);
+  }
+  const Latency w = Summarize(wall), c = Summarize(cpu);
   const deploy::BundleInfo& i = rt.info();
   if (o.json) {
+    const auto obj = [](const Latency& l) {
+      return nlohmann::json{
+          {"p50_us", l.p50}, {"p99_us", l.p99}, {"max_us", l.max}, {"mean_us", l.mean}};
+    };
     nlohmann::json j = {{"bundle", o.bundle},
                         {"setting", i.setting_name},
                         {"proposals", i.proposals},
                         {"episodes", o.episodes},
                         {"seed", o.seed},
-                        {"decisions", micros.size()},
+                        {"decisions", wall.size()},
                         {"proposal_decisions", proposals},
-                        {"p50_us", p50},
-                        {"p99_us", p99},
-                        {"max_us", max},
-                        {"mean_us", mean}};
+                        {"wall", obj(w)},
+                        {"thread_cpu", obj(c)}};
     std::printf("%s\n", j.dump().c_str());
   } else {
-    std::printf("%-12s %9s %10s %9s %9s %9s %9s\n", "setting", "episodes", "decisions", "p50(us)",
-                "p99(us)", "max(us)", "mean(us)");
-    std::printf("%-12s %9lld %10zu %9.1f %9.1f %9.1f %9.1f\n", i.setting_name.c_str(),
-                static_cast<long long>(o.episodes), micros.size(), p50, p99, max, mean);
+    std::printf("%-12s %-10s %9s %10s %9s %9s %9s %9s\n", "setting", "clock", "episodes",
+                "decisions", "p50(us)", "p99(us)", "max(us)", "mean(us)");
+    for (const auto& [name, l] : {std::pair{"wall", w}, std::pair{"thread-cpu", c}})
+      std::printf("%-12s %-10s %9lld %10zu %9.1f %9.1f %9.1f %9.1f\n", i.setting_name.c_str(), name,
+                  static_cast<long long>(o.episodes), wall.size(), l.p50, l.p99, l.max, l.mean);
     std::printf(
         "(one thread; a decision = candidate generation + network%s; %lld chose a "
-        "proposal)\n",
+        "proposal; thread-cpu leaves out time preempted by other processes)\n",
         i.proposals ? " + proposals" : "", static_cast<long long>(proposals));
   }
   return 0;
@@ -182,6 +215,9 @@ void AddExportCommand(CLI::App& app, std::function<int()>& run) {
   bench->add_option("--seed", bopt->seed, "Seed of the sequences and episodes (as eval's)")
       ->default_val(1);
   bench->add_flag("--json", bopt->json, "Print one JSON object instead of the table");
+  bench->add_option("--dump", bopt->dump,
+                    "Also write the placements CSV (seq,idx,x,y,z,l,w,h), as `packtree eval "
+                    "--count N --seed S --dump` writes it for the same checkpoint");
   bench->callback([bopt, &run] { run = [bopt] { return RunBench(*bopt); }; });
 }
 

@@ -45,3 +45,10 @@ add_test(NAME deploy_c_library_links_no_tbb
           -P ${PROJECT_SOURCE_DIR}/tests/model/check_no_tbb.cmake)
 set_tests_properties(deploy_c_library_exports_only_the_api deploy_c_library_links_no_tbb
   PROPERTIES LABELS deploy)
+
+# `packtree export` and `packtree bundle` end to end (with the command line only).
+if(TARGET packtree)
+  add_test(NAME deploy_runtime_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh
+           $<TARGET_FILE:packtree> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(deploy_runtime_cli PROPERTIES LABELS "deploy;cli")
+endif()
