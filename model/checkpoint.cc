@@ -1,6 +1,5 @@
 #include "model/checkpoint.h"
 
-#include <fcntl.h>
 #include <hdf5.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -17,147 +16,13 @@ namespace packtree::model {
 namespace {
 
 using internal::FileExists;
-using internal::FixedStringType;
+using internal::GetLe;
 using internal::Handle;
+using internal::PutLe;
+using internal::ReadWholeFile;
 using internal::SilenceHdf5Errors;
-
-// ---- writing ----
-
-struct Writer {
-  hid_t file;
-  hid_t dcpl;  // time tracking off
-  bool ok = true;
-
-  void Dataset(const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n) {
-    if (!ok) return;
-    Handle space(H5Screate_simple(1, &n, nullptr), H5Sclose);
-    Handle ds(H5Dcreate2(file, name, file_type, space.get(), H5P_DEFAULT, dcpl, H5P_DEFAULT),
-              H5Dclose);
-    ok = ds.valid() &&
-         (n == 0 || H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0);
-  }
-  void Attribute(const char* name, hid_t file_type, hid_t mem_type, const void* value) {
-    if (!ok) return;
-    Handle space(H5Screate(H5S_SCALAR), H5Sclose);
-    Handle attr(H5Acreate2(file, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-    ok = attr.valid() && H5Awrite(attr.get(), mem_type, value) >= 0;
-  }
-  void StringAttribute(const char* name, const std::string& value) {
-    if (!ok) return;
-    ok = internal::WriteStringAttribute(file, name, value).ok();
-  }
-  void Strings(const char* name, const std::vector<std::string>& values) {
-    if (!ok) return;
-    size_t width = 1;
-    for (const auto& v : values) width = std::max(width, v.size());
-    std::vector<char> buffer(width * values.size(), '\0');
-    for (size_t i = 0; i < values.size(); ++i)
-      std::memcpy(buffer.data() + i * width, values[i].data(), values[i].size());
-    Handle type = FixedStringType(width);
-    Dataset(name, type.get(), type.get(), buffer.data(), values.size());
-  }
-};
-
-// ---- reading ----
-
-struct Reader {
-  hid_t file;
-  std::string where;  // "checkpoint PATH: "
-  Status status;
-  uint64_t file_bytes = 0;  // checkpoint datasets are uncompressed: none can be larger
-
-  bool FitsInFile(const char* name, hsize_t n, size_t element) {
-    if (n > 0 && (n > file_bytes / std::max<size_t>(element, 1)))
-      return Fail(std::string("dataset ") + name + " claims " + std::to_string(n) +
-                  " elements, more than the file holds (corrupt file)");
-    return true;
-  }
-
-  // The file's own element type and element count must fit in the file: HDF5 sizes its read and
-  // conversion buffers from them, so a damaged header could otherwise ask for petabytes.
-  bool StoredFits(const char* name, hid_t file_type, hid_t space) {
-    const size_t width = file_type >= 0 ? H5Tget_size(file_type) : 0;
-    const hssize_t n = space >= 0 ? H5Sget_simple_extent_npoints(space) : -1;
-    if (width == 0 || n < 0) return Fail(std::string(name) + " has an unreadable type or shape");
-    return FitsInFile(name, static_cast<hsize_t>(n), width);
-  }
-
-  bool Fail(const std::string& what) {
-    if (status.ok()) status = DataLoss(where + what);
-    return false;
-  }
-  // Reads a 1-D dataset of any length into `out` (sized here).
-  template <typename T>
-  bool Dataset(const char* name, hid_t mem_type, std::vector<T>* out) {
-    if (!status.ok()) return false;
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
-      return Fail(std::string("missing dataset ") + name);
-    Handle ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
-    Handle space(ds.valid() ? H5Dget_space(ds.get()) : -1, H5Sclose);
-    if (!space.valid() || H5Sget_simple_extent_ndims(space.get()) != 1)
-      return Fail(std::string("dataset ") + name + " is not 1-D");
-    hsize_t n = 0;
-    H5Sget_simple_extent_dims(space.get(), &n, nullptr);
-    Handle file_type(H5Dget_type(ds.get()), H5Tclose);
-    if (!FitsInFile(name, n, sizeof(T)) || !StoredFits(name, file_type.get(), space.get()))
-      return false;
-    out->resize(n);
-    if (n > 0 && H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out->data()) < 0)
-      return Fail(std::string("cannot read dataset ") + name + " (corrupt file?)");
-    return true;
-  }
-  bool Strings(const char* name, std::vector<std::string>* out) {
-    if (!status.ok()) return false;
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
-      return Fail(std::string("missing dataset ") + name);
-    Handle ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
-    Handle type(ds.valid() ? H5Dget_type(ds.get()) : -1, H5Tclose);
-    Handle space(ds.valid() ? H5Dget_space(ds.get()) : -1, H5Sclose);
-    if (!type.valid() || H5Tget_class(type.get()) != H5T_STRING ||
-        H5Tis_variable_str(type.get()) > 0 || !space.valid() ||
-        H5Sget_simple_extent_ndims(space.get()) != 1)
-      return Fail(std::string("dataset ") + name + " is not a list of fixed-length strings");
-    hsize_t n = 0;
-    H5Sget_simple_extent_dims(space.get(), &n, nullptr);
-    const size_t width = H5Tget_size(type.get());
-    if (!FitsInFile(name, n, width)) return false;
-    std::vector<char> buffer(width * n + 1, '\0');
-    if (n > 0 && H5Dread(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()) < 0)
-      return Fail(std::string("cannot read dataset ") + name + " (corrupt file?)");
-    out->clear();
-    for (hsize_t i = 0; i < n; ++i) {
-      const char* s = buffer.data() + i * width;
-      out->emplace_back(s, strnlen(s, width));
-    }
-    return true;
-  }
-  bool Attribute(const char* name, hid_t mem_type, void* value) {
-    if (!status.ok()) return false;
-    if (H5Aexists(file, name) <= 0) return Fail(std::string("missing attribute ") + name);
-    Handle attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
-    if (!attr.valid()) return Fail(std::string("cannot read attribute ") + name);
-    if (!OneElement(name, attr.get())) return false;
-    if (H5Aread(attr.get(), mem_type, value) < 0)
-      return Fail(std::string("cannot read attribute ") + name);
-    return true;
-  }
-  // Attributes are read into one value: a damaged dataspace with more elements would overrun it.
-  bool OneElement(const char* name, hid_t attr) {
-    Handle type(H5Aget_type(attr), H5Tclose);
-    Handle space(H5Aget_space(attr), H5Sclose);
-    if (!StoredFits(name, type.get(), space.get())) return false;
-    if (H5Sget_simple_extent_npoints(space.get()) != 1)
-      return Fail(std::string("attribute ") + name + " is not a single value");
-    return true;
-  }
-  bool StringAttribute(const char* name, std::string* out) {
-    if (!status.ok()) return false;
-    StatusOr<std::string> value = internal::ReadStringAttribute(file, name, file_bytes);
-    if (!value.ok()) return Fail(value.status().message());
-    *out = std::move(*value);
-    return true;
-  }
-};
+using Reader = internal::Hdf5Reader;
+using Writer = internal::Hdf5Writer;
 
 std::string Shape(int32_t rows, int32_t cols) {
   return std::to_string(rows) + "x" + std::to_string(cols);
@@ -226,27 +91,6 @@ namespace {
 
 constexpr char kTrailerMagic[8] = {'P', 'K', 'T', 'R', 'C', 'K', 'P', 'T'};
 
-void PutLe(unsigned char* out, uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) out[i] = static_cast<unsigned char>(v >> (8 * i));
-}
-uint64_t GetLe(const unsigned char* in, int bytes) {
-  uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i) v |= uint64_t{in[i]} << (8 * i);
-  return v;
-}
-
-bool ReadWholeFile(const std::string& path, std::string* out) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return false;
-  out->clear();
-  char buf[1 << 16];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out->append(buf, n);
-  const bool ok = !std::ferror(f);
-  std::fclose(f);
-  return ok;
-}
-
 // Whether `bytes` (a whole file) ends in something that starts like a trailer (the magic).
 bool EndsInTrailerMagic(const std::string& bytes) {
   return bytes.size() >= kCheckpointTrailerBytes &&
@@ -290,28 +134,12 @@ Status CheckTrailer(const std::string& where, const std::string& bytes) {
 }  // namespace
 
 Status SealCheckpointFile(const std::string& path) {
-  const std::string where = "checkpoint " + path + ": ";
-  std::string bytes;
-  if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file to seal it");
-  size_t length = bytes.size();
-  if (EndsInTrailerMagic(bytes)) {
-    const uint64_t old = GetLe(
-        reinterpret_cast<const unsigned char*>(bytes.data()) + length - kCheckpointTrailerBytes + 8,
-        8);
-    if (old <= length - kCheckpointTrailerBytes) length = old;  // replace the old trailer
-  }
-  unsigned char trailer[kCheckpointTrailerBytes];
-  std::memcpy(trailer, kTrailerMagic, sizeof kTrailerMagic);
-  PutLe(trailer + 8, length, 8);
-  PutLe(trailer + 16, Crc32(bytes.data(), length), 4);
-  PutLe(trailer + 20, kCheckpointTrailerVersion, 4);
-  if (::truncate(path.c_str(), static_cast<off_t>(length)) != 0)
-    return IoError(where + "cannot rewrite the trailer");
-  std::FILE* f = std::fopen(path.c_str(), "ab");
-  if (!f) return IoError(where + "cannot open to append the trailer");
-  const bool ok = std::fwrite(trailer, 1, sizeof trailer, f) == sizeof trailer;
-  if (std::fclose(f) != 0 || !ok) return IoError(where + "cannot append the trailer (disk full?)");
-  return Status::Ok();
+  return internal::ReplaceTrailer(path, "checkpoint " + path + ": ", kTrailerMagic,
+                                  kCheckpointTrailerBytes,
+                                  [](const char* data, size_t length, unsigned char* trailer) {
+                                    PutLe(trailer + 16, Crc32(data, length), 4);
+                                    PutLe(trailer + 20, kCheckpointTrailerVersion, 4);
+                                  });
 }
 
 Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
@@ -382,15 +210,8 @@ Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
     ok = w.ok && file.Close() >= 0;
   }
   if (ok) ok = SealCheckpointFile(temp).ok();
-  if (ok) {  // the bytes must be on disk before the rename makes them the checkpoint
-    const int fd = ::open(temp.c_str(), O_RDONLY);
-    ok = fd >= 0 && ::fsync(fd) == 0;
-    if (fd >= 0) ::close(fd);
-  }
-  if (!ok || std::rename(temp.c_str(), path.c_str()) != 0) {
-    std::remove(temp.c_str());
+  if (!internal::CommitTemporaryFile(ok, temp, path))
     return IoError(where + "cannot write (disk full or folder not writable?)");
-  }
   return Status::Ok();
 }
 

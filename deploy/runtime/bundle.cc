@@ -1,6 +1,5 @@
 #include "deploy/runtime/bundle.h"
 
-#include <fcntl.h>
 #include <hdf5.h>
 #include <openssl/evp.h>
 #include <unistd.h>
@@ -22,8 +21,10 @@
 namespace packtree::deploy {
 namespace {
 
-using model::internal::FixedStringType;
+using model::internal::GetLe;
 using model::internal::Handle;
+using model::internal::PutLe;
+using model::internal::ReadWholeFile;
 
 constexpr char kFormat[] = "packtree-bundle";
 constexpr char kTrailerMagic[8] = {'P', 'K', 'T', 'R', 'B', 'N', 'D', 'L'};
@@ -32,29 +33,6 @@ std::string Format(const char* spec, double v) {
   char buf[40];
   std::snprintf(buf, sizeof buf, spec, v);
   return buf;
-}
-
-// ---- the trailer ----
-
-void PutLe(unsigned char* out, uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) out[i] = static_cast<unsigned char>(v >> (8 * i));
-}
-uint64_t GetLe(const unsigned char* in, int bytes) {
-  uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i) v |= uint64_t{in[i]} << (8 * i);
-  return v;
-}
-
-bool ReadWholeFile(const std::string& path, std::string* out) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return false;
-  out->clear();
-  char buf[1 << 16];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out->append(buf, n);
-  const bool ok = !std::ferror(f);
-  std::fclose(f);
-  return ok;
 }
 
 bool EndsInTrailer(const std::string& bytes) {
@@ -93,124 +71,6 @@ Status CheckTrailer(const std::string& where, const std::string& bytes, size_t* 
   *hdf5_bytes = held;
   return Status::Ok();
 }
-
-// ---- HDF5 writing ----
-
-struct Writer {
-  hid_t file;
-  hid_t dcpl;  // time tracking off: the same Bundle gives the same bytes
-  bool ok = true;
-
-  void Vector(const char* name, hid_t file_type, hid_t mem_type, const void* data, size_t n) {
-    if (!ok) return;
-    const hsize_t dims = n;
-    Handle space(H5Screate_simple(1, &dims, nullptr), H5Sclose);
-    Handle ds(H5Dcreate2(file, name, file_type, space.get(), H5P_DEFAULT, dcpl, H5P_DEFAULT),
-              H5Dclose);
-    ok = ds.valid() &&
-         (n == 0 || H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0);
-  }
-  void Strings(const char* name, const std::vector<std::string>& values) {
-    size_t width = 1;
-    for (const auto& v : values) width = std::max(width, v.size());
-    std::vector<char> buffer(width * values.size(), '\0');
-    for (size_t i = 0; i < values.size(); ++i)
-      std::memcpy(buffer.data() + i * width, values[i].data(), values[i].size());
-    Handle type = FixedStringType(width);
-    Vector(name, type.get(), type.get(), buffer.data(), values.size());
-  }
-  void Int(const char* name, int32_t value) {
-    if (!ok) return;
-    Handle space(H5Screate(H5S_SCALAR), H5Sclose);
-    Handle attr(H5Acreate2(file, name, H5T_STD_I32LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
-                H5Aclose);
-    ok = attr.valid() && H5Awrite(attr.get(), H5T_NATIVE_INT32, &value) >= 0;
-  }
-  void String(const char* name, const std::string& value) {
-    if (ok) ok = model::internal::WriteStringAttribute(file, name, value).ok();
-  }
-};
-
-// ---- HDF5 reading (after the SHA-256 matched: the file is the one the exporter wrote, so the
-// checks here are for a file of another schema or from another writer, not for damage) ----
-
-struct Reader {
-  hid_t file;
-  std::string where;    // "bundle PATH: "
-  uint64_t file_bytes;  // no dataset is larger than the file (uncompressed)
-  Status status;
-
-  bool Fail(const std::string& what) {
-    if (status.ok()) status = DataLoss(where + what);
-    return false;
-  }
-  // The 1-D dataset `name` of width-byte elements: its length, or -1 (status set).
-  int64_t Open1d(const char* name, size_t width, Handle* ds) {
-    if (!status.ok()) return -1;
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
-      return Fail(std::string("missing dataset ") + name);
-    *ds = Handle(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
-    Handle space(ds->valid() ? H5Dget_space(ds->get()) : -1, H5Sclose);
-    hsize_t n = 0;
-    if (!space.valid() || H5Sget_simple_extent_ndims(space.get()) != 1 ||
-        H5Sget_simple_extent_dims(space.get(), &n, nullptr) < 0)
-      return Fail(std::string("dataset ") + name + " is not 1-D");
-    if (n > file_bytes / std::max<size_t>(width, 1))
-      return Fail(std::string("dataset ") + name + " claims more elements than the file holds");
-    return static_cast<int64_t>(n);
-  }
-  template <typename T>
-  void Vector(const char* name, hid_t mem_type, std::vector<T>* out) {
-    Handle ds;
-    const int64_t n = Open1d(name, sizeof(T), &ds);
-    if (n < 0) return;
-    out->resize(n);
-    if (n > 0 && H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out->data()) < 0)
-      Fail(std::string("cannot read dataset ") + name);
-  }
-  void Strings(const char* name, std::vector<std::string>* out) {
-    Handle ds;
-    const int64_t n = Open1d(name, 1, &ds);
-    if (n < 0) return;
-    Handle type(H5Dget_type(ds.get()), H5Tclose);
-    if (!type.valid() || H5Tget_class(type.get()) != H5T_STRING ||
-        H5Tis_variable_str(type.get()) > 0) {
-      Fail(std::string("dataset ") + name + " is not a list of fixed-length strings");
-      return;
-    }
-    const size_t width = H5Tget_size(type.get());
-    std::vector<char> buffer(width * n + 1, '\0');
-    if (n > 0 && H5Dread(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()) < 0) {
-      Fail(std::string("cannot read dataset ") + name);
-      return;
-    }
-    out->clear();
-    for (int64_t i = 0; i < n; ++i)
-      out->emplace_back(buffer.data() + i * width, strnlen(buffer.data() + i * width, width));
-  }
-  void Int(const char* name, int32_t* out) {
-    if (!status.ok()) return;
-    if (H5Aexists(file, name) <= 0) {
-      Fail(std::string("missing attribute ") + name);
-      return;
-    }
-    Handle attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
-    Handle space(attr.valid() ? H5Aget_space(attr.get()) : -1, H5Sclose);
-    if (!space.valid() || H5Sget_simple_extent_npoints(space.get()) != 1 ||
-        H5Aread(attr.get(), H5T_NATIVE_INT32, out) < 0)
-      Fail(std::string("attribute ") + name + " is not one integer");
-  }
-  void String(const char* name, std::string* out) {
-    if (!status.ok()) return;
-    StatusOr<std::string> v = model::internal::ReadStringAttribute(file, name, file_bytes);
-    if (!v.ok()) {
-      Fail(v.status().code() == StatusCode::kNotFound ? std::string("missing attribute ") + name
-                                                      : v.status().message());
-      return;
-    }
-    *out = std::move(v).value();
-  }
-};
 
 // The golden episodes as flat columns (the file's layout).
 struct GoldenColumns {
@@ -402,28 +262,13 @@ StatusOr<Bundle> BundleFromCheckpoint(const std::string& path, const Setting& se
 }
 
 Status SealBundleFile(const std::string& path) {
-  const std::string where = "bundle " + path + ": ";
-  std::string bytes;
-  if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file to seal it");
-  size_t length = bytes.size();
-  if (EndsInTrailer(bytes)) {
-    const uint64_t old = GetLe(
-        reinterpret_cast<const unsigned char*>(bytes.data()) + length - kBundleTrailerBytes + 8, 8);
-    if (old <= length - kBundleTrailerBytes) length = old;  // replace the old trailer
-  }
-  unsigned char trailer[kBundleTrailerBytes];
-  std::memcpy(trailer, kTrailerMagic, sizeof kTrailerMagic);
-  PutLe(trailer + 8, length, 8);
-  const std::array<uint8_t, 32> digest = Sha256(bytes.data(), length);
-  std::memcpy(trailer + 16, digest.data(), digest.size());
-  PutLe(trailer + 48, kBundleTrailerVersion, 4);
-  if (::truncate(path.c_str(), static_cast<off_t>(length)) != 0)
-    return IoError(where + "cannot rewrite the trailer");
-  std::FILE* f = std::fopen(path.c_str(), "ab");
-  if (!f) return IoError(where + "cannot open to append the trailer");
-  const bool ok = std::fwrite(trailer, 1, sizeof trailer, f) == sizeof trailer;
-  if (std::fclose(f) != 0 || !ok) return IoError(where + "cannot append the trailer (disk full?)");
-  return Status::Ok();
+  return model::internal::ReplaceTrailer(
+      path, "bundle " + path + ": ", kTrailerMagic, kBundleTrailerBytes,
+      [](const char* data, size_t length, unsigned char* trailer) {
+        const std::array<uint8_t, 32> digest = Sha256(data, length);
+        std::memcpy(trailer + 16, digest.data(), digest.size());
+        PutLe(trailer + 48, kBundleTrailerVersion, 4);
+      });
 }
 
 Status WriteBundle(const std::string& path, const Bundle& b) {
@@ -445,43 +290,37 @@ Status WriteBundle(const std::string& path, const Bundle& b) {
     if (!file.valid()) return IoError(where + "cannot create " + temp);
     Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
     H5Pset_obj_track_times(dcpl.get(), false);
-    Writer w{file.get(), dcpl.get()};
-    w.String("format", kFormat);
-    w.Int("schema_version", kBundleSchemaVersion);
-    w.String("source", b.source);
-    w.String("setting_name", b.setting_name);
-    w.String("setting_definition", b.setting_definition);
+    model::internal::Hdf5Writer w{file.get(), dcpl.get()};
+    w.StringAttribute("format", kFormat);
+    const int32_t schema = kBundleSchemaVersion, proposals = b.proposals ? 1 : 0;
+    w.Attribute("schema_version", H5T_STD_I32LE, H5T_NATIVE_INT32, &schema);
+    w.StringAttribute("source", b.source);
+    w.StringAttribute("setting_name", b.setting_name);
+    w.StringAttribute("setting_definition", b.setting_definition);
     w.Strings("setting_keys", b.setting_keys);
-    w.String("model_json", b.model_json);
-    w.Int("proposals", b.proposals ? 1 : 0);
+    w.StringAttribute("model_json", b.model_json);
+    w.Attribute("proposals", H5T_STD_I32LE, H5T_NATIVE_INT32, &proposals);
     w.Strings("param_names", b.param_names);
-    w.Vector("param_rows", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_rows.data(),
-             b.param_rows.size());
-    w.Vector("param_cols", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_cols.data(),
-             b.param_cols.size());
-    w.Vector("params", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, b.params.data(), b.params.size());
-    w.Vector("golden_seeds", H5T_STD_U64LE, H5T_NATIVE_UINT64, c.seeds.data(), c.seeds.size());
-    w.Vector("golden_item_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.item_counts.data(),
-             c.item_counts.size());
-    w.Vector("golden_placed_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placed.data(),
-             c.placed.size());
-    w.Vector("golden_items", H5T_STD_I32LE, H5T_NATIVE_INT32, c.items.data(), c.items.size());
-    w.Vector("golden_densities", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, c.densities.data(),
-             c.densities.size());
-    w.Vector("golden_placements", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placements.data(),
-             c.placements.size());
+    w.Dataset("param_rows", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_rows.data(),
+              b.param_rows.size());
+    w.Dataset("param_cols", H5T_STD_I32LE, H5T_NATIVE_INT32, b.param_cols.data(),
+              b.param_cols.size());
+    w.Dataset("params", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, b.params.data(), b.params.size());
+    w.Dataset("golden_seeds", H5T_STD_U64LE, H5T_NATIVE_UINT64, c.seeds.data(), c.seeds.size());
+    w.Dataset("golden_item_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.item_counts.data(),
+              c.item_counts.size());
+    w.Dataset("golden_placed_counts", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placed.data(),
+              c.placed.size());
+    w.Dataset("golden_items", H5T_STD_I32LE, H5T_NATIVE_INT32, c.items.data(), c.items.size());
+    w.Dataset("golden_densities", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, c.densities.data(),
+              c.densities.size());
+    w.Dataset("golden_placements", H5T_STD_I32LE, H5T_NATIVE_INT32, c.placements.data(),
+              c.placements.size());
     ok = w.ok && file.Close() >= 0;
   }
   if (ok) ok = SealBundleFile(temp).ok();
-  if (ok) {  // the bytes must be on disk before the rename makes them the bundle
-    const int fd = ::open(temp.c_str(), O_RDONLY);
-    ok = fd >= 0 && ::fsync(fd) == 0;
-    if (fd >= 0) ::close(fd);
-  }
-  if (!ok || std::rename(temp.c_str(), path.c_str()) != 0) {
-    std::remove(temp.c_str());
+  if (!model::internal::CommitTemporaryFile(ok, temp, path))
     return IoError(where + "cannot write (disk full or folder not writable?)");
-  }
   return Status::Ok();
 }
 
@@ -504,14 +343,14 @@ StatusOr<Bundle> ReadBundle(const std::string& path, std::string* sha256) {
   const std::string image_name = path + "/in-memory-image";
   Handle file(H5Fopen(image_name.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
   if (!file.valid()) return DataLoss(where + "not a readable HDF5 file");
-  Reader r{file.get(), where, n, Status::Ok()};
+  model::internal::Hdf5Reader r{file.get(), where, Status::Ok()};
+  r.file_bytes = n;
   std::string format;
-  r.String("format", &format);
-  if (!r.status.ok() || format != kFormat)
+  if (!r.StringAttribute("format", &format) || format != kFormat)
     return InvalidArgument(where + "not a packtree bundle (attribute format is not '" + kFormat +
                            "')");
   int32_t schema = 0;
-  r.Int("schema_version", &schema);
+  r.Attribute("schema_version", H5T_NATIVE_INT32, &schema);
   if (!r.status.ok()) return r.status;
   if (schema != kBundleSchemaVersion)
     return FailedPrecondition(where + "schema version " + std::to_string(schema) +
@@ -520,22 +359,22 @@ StatusOr<Bundle> ReadBundle(const std::string& path, std::string* sha256) {
   Bundle b;
   int32_t proposals = 0;
   GoldenColumns c;
-  r.String("source", &b.source);
-  r.String("setting_name", &b.setting_name);
-  r.String("setting_definition", &b.setting_definition);
+  r.StringAttribute("source", &b.source);
+  r.StringAttribute("setting_name", &b.setting_name);
+  r.StringAttribute("setting_definition", &b.setting_definition);
   r.Strings("setting_keys", &b.setting_keys);
-  r.String("model_json", &b.model_json);
-  r.Int("proposals", &proposals);
+  r.StringAttribute("model_json", &b.model_json);
+  r.Attribute("proposals", H5T_NATIVE_INT32, &proposals);
   r.Strings("param_names", &b.param_names);
-  r.Vector("param_rows", H5T_NATIVE_INT32, &b.param_rows);
-  r.Vector("param_cols", H5T_NATIVE_INT32, &b.param_cols);
-  r.Vector("params", H5T_NATIVE_FLOAT, &b.params);
-  r.Vector("golden_seeds", H5T_NATIVE_UINT64, &c.seeds);
-  r.Vector("golden_item_counts", H5T_NATIVE_INT32, &c.item_counts);
-  r.Vector("golden_placed_counts", H5T_NATIVE_INT32, &c.placed);
-  r.Vector("golden_items", H5T_NATIVE_INT32, &c.items);
-  r.Vector("golden_densities", H5T_NATIVE_FLOAT, &c.densities);
-  r.Vector("golden_placements", H5T_NATIVE_INT32, &c.placements);
+  r.Dataset("param_rows", H5T_NATIVE_INT32, &b.param_rows);
+  r.Dataset("param_cols", H5T_NATIVE_INT32, &b.param_cols);
+  r.Dataset("params", H5T_NATIVE_FLOAT, &b.params);
+  r.Dataset("golden_seeds", H5T_NATIVE_UINT64, &c.seeds);
+  r.Dataset("golden_item_counts", H5T_NATIVE_INT32, &c.item_counts);
+  r.Dataset("golden_placed_counts", H5T_NATIVE_INT32, &c.placed);
+  r.Dataset("golden_items", H5T_NATIVE_INT32, &c.items);
+  r.Dataset("golden_densities", H5T_NATIVE_FLOAT, &c.densities);
+  r.Dataset("golden_placements", H5T_NATIVE_INT32, &c.placements);
   if (!r.status.ok()) return r.status;
   if (proposals != 0 && proposals != 1)
     return DataLoss(where + "attribute proposals is " + std::to_string(proposals) +

@@ -1,8 +1,11 @@
 #include "model/internal/hdf5_util.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 
 namespace packtree::model::internal {
@@ -60,6 +63,66 @@ StatusOr<std::string> ReadStringAttribute(hid_t object, const char* name, uint64
     return DataLoss(std::string("cannot read attribute '") + name + "'");
   value.resize(std::strlen(value.c_str()));  // NULLPAD
   return value;
+}
+
+bool ReadWholeFile(const std::string& path, std::string* out) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  out->clear();
+  char buf[1 << 16];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out->append(buf, n);
+  const bool ok = !std::ferror(f);
+  std::fclose(f);
+  return ok;
+}
+
+void PutLe(unsigned char* out, uint64_t v, int bytes) {
+  for (int i = 0; i < bytes; ++i) out[i] = static_cast<unsigned char>(v >> (8 * i));
+}
+
+uint64_t GetLe(const unsigned char* in, int bytes) {
+  uint64_t v = 0;
+  for (int i = 0; i < bytes; ++i) v |= uint64_t{in[i]} << (8 * i);
+  return v;
+}
+
+Status ReplaceTrailer(
+    const std::string& path, const std::string& where, const char* magic, size_t trailer_bytes,
+    const std::function<void(const char* data, size_t length, unsigned char* trailer)>& fill) {
+  std::string bytes;
+  if (!ReadWholeFile(path, &bytes)) return IoError(where + "cannot read the file to seal it");
+  size_t length = bytes.size();
+  if (length >= trailer_bytes &&
+      std::memcmp(bytes.data() + length - trailer_bytes, magic, 8) == 0) {
+    const uint64_t old =
+        GetLe(reinterpret_cast<const unsigned char*>(bytes.data()) + length - trailer_bytes + 8, 8);
+    if (old <= length - trailer_bytes) length = old;  // replace the old trailer
+  }
+  std::vector<unsigned char> trailer(trailer_bytes, 0);
+  std::memcpy(trailer.data(), magic, 8);
+  PutLe(trailer.data() + 8, length, 8);
+  fill(bytes.data(), length, trailer.data());
+  if (::truncate(path.c_str(), static_cast<off_t>(length)) != 0)
+    return IoError(where + "cannot rewrite the trailer");
+  std::FILE* f = std::fopen(path.c_str(), "ab");
+  if (!f) return IoError(where + "cannot open to append the trailer");
+  const bool ok = std::fwrite(trailer.data(), 1, trailer.size(), f) == trailer.size();
+  if (std::fclose(f) != 0 || !ok) return IoError(where + "cannot append the trailer (disk full?)");
+  return Status::Ok();
+}
+
+bool CommitTemporaryFile(bool ok, const std::string& temp, const std::string& path) {
+  if (ok) {  // the bytes must be on disk before the rename makes them the file
+    const int fd = ::open(temp.c_str(), O_RDONLY);
+    ok = fd >= 0 && ::fsync(fd) == 0;
+    if (fd >= 0) ::close(fd);
+  }
+  if (!ok || std::rename(temp.c_str(), path.c_str()) != 0) {
+    std::remove(temp.c_str());
+    return false;
+  }
+  return true;
 }
 
 }  // namespace packtree::model::internal

@@ -217,10 +217,13 @@ TEST_F(BundleTest, EditedFilesAreRefusedWithTheReason) {
   });
   EXPECT_NE(Refusal(format).find("not a packtree bundle"), std::string::npos);
   // Each missing field is named.
-  for (const char* attr : {"setting_definition", "model_json", "proposals", "setting_name"}) {
+  for (const char* attr : {"setting_definition", "model_json", "setting_name"}) {
     const std::string p = EditedCopy("missing.h5", [&](hid_t f) { H5Adelete(f, attr); });
-    EXPECT_NE(Refusal(p).find(std::string("missing attribute ") + attr), std::string::npos);
+    EXPECT_NE(Refusal(p).find(std::string("no attribute '") + attr + "'"), std::string::npos);
   }
+  const std::string proposals =
+      EditedCopy("missing.h5", [](hid_t f) { H5Adelete(f, "proposals"); });
+  EXPECT_NE(Refusal(proposals).find("missing attribute proposals"), std::string::npos);
   for (const char* ds : {"params", "setting_keys", "golden_seeds", "golden_placements"}) {
     const std::string p = EditedCopy("missing.h5", [&](hid_t f) { H5Ldelete(f, ds, H5P_DEFAULT); });
     EXPECT_NE(Refusal(p).find(std::string("missing dataset ") + ds), std::string::npos);
