@@ -168,13 +168,10 @@ Status SaveCheckpoint(const std::string& path, const Checkpoint& c) {
   const std::string temp = path + ".tmp." + std::to_string(::getpid());
   bool ok;
   {
-    Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
-    H5Pset_obj_track_times(fcpl.get(), false);
-    Handle file(H5Fcreate(temp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose);
+    internal::ReproducibleFile f = internal::CreateReproducibleFile(temp);
+    Handle& file = f.file;
     if (!file.valid()) return IoError(where + "cannot create " + temp);
-    Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
-    H5Pset_obj_track_times(dcpl.get(), false);
-    Writer w{file.get(), dcpl.get()};
+    Writer w{file.get(), f.dcpl.get()};
     const int32_t schema = kCheckpointSchemaVersion;
     const uint32_t crc = Crc32(c.params.data(), c.params.size() * sizeof(float));
     const int64_t num_params = total;

@@ -284,13 +284,10 @@ Status WriteBundle(const std::string& path, const Bundle& b) {
   const std::string temp = path + ".tmp." + std::to_string(::getpid());
   bool ok;
   {
-    Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
-    H5Pset_obj_track_times(fcpl.get(), false);
-    Handle file(H5Fcreate(temp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose);
+    model::internal::ReproducibleFile f = model::internal::CreateReproducibleFile(temp);
+    Handle& file = f.file;
     if (!file.valid()) return IoError(where + "cannot create " + temp);
-    Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
-    H5Pset_obj_track_times(dcpl.get(), false);
-    model::internal::Hdf5Writer w{file.get(), dcpl.get()};
+    model::internal::Hdf5Writer w{file.get(), f.dcpl.get()};
     w.StringAttribute("format", kFormat);
     const int32_t schema = kBundleSchemaVersion, proposals = b.proposals ? 1 : 0;
     w.Attribute("schema_version", H5T_STD_I32LE, H5T_NATIVE_INT32, &schema);

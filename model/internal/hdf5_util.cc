@@ -112,6 +112,16 @@ Status ReplaceTrailer(
   return Status::Ok();
 }
 
+ReproducibleFile CreateReproducibleFile(const std::string& path) {
+  Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+  H5Pset_obj_track_times(fcpl.get(), false);
+  ReproducibleFile f;
+  f.file = Handle(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose);
+  f.dcpl = Handle(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  H5Pset_obj_track_times(f.dcpl.get(), false);
+  return f;
+}
+
 bool CommitTemporaryFile(bool ok, const std::string& temp, const std::string& path) {
   if (ok) {  // the bytes must be on disk before the rename makes them the file
     const int fd = ::open(temp.c_str(), O_RDONLY);

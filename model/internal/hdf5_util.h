@@ -89,6 +89,14 @@ Status ReplaceTrailer(
     const std::string& path, const std::string& where, const char* magic, size_t trailer_bytes,
     const std::function<void(const char* data, size_t length, unsigned char* trailer)>& fill);
 
+// A new HDF5 file at `path` (truncated if it exists) whose object times are not recorded, and the
+// dataset creation properties that do the same for its datasets: the same content gives the same
+// bytes. `file` is invalid when the file cannot be created.
+struct ReproducibleFile {
+  Handle file, dcpl;
+};
+ReproducibleFile CreateReproducibleFile(const std::string& path);
+
 // The atomic write's last step: fsync `temp`, then rename it over `path`. When ok is false on
 // entry or a step fails, removes temp and returns false.
 bool CommitTemporaryFile(bool ok, const std::string& temp, const std::string& path);
