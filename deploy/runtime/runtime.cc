@@ -94,7 +94,8 @@ StatusOr<std::unique_ptr<Runtime>> Runtime::Open(const std::string& path) {
   rt->env_ = std::make_unique<Environment>(*rt->setting_);
   rt->check_ = std::make_unique<CandidateSet>(1);
   PACKTREE_RETURN_IF_ERROR(rt->ReplayGolden(b));
-  rt->running_ = false;  // no episode until Reset
+  rt->env_->EndEpisode();  // no episode until Reset
+  rt->running_ = false;
   rt->pending_.reset();
   return rt;
 }
