@@ -40,5 +40,8 @@ void AddMeasureAccuracyCommand(CLI::App&, std::function<int()>&);
 // `packtree fake-robot` and `packtree calibrate` (tools/robot_command.cc; built with
 // deploy/robot, PACKTREE_HAVE_DEPLOY_ROBOT).
 void AddRobotCommands(CLI::App& app, std::function<int()>& run);
+// `packtree export` and `packtree bundle check|bench` (tools/export_command.cc; built with
+// deploy/runtime, PACKTREE_HAVE_DEPLOY_RUNTIME).
+void AddExportCommand(CLI::App& app, std::function<int()>& run);
 
 }  // namespace packtree::cli

@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
 #ifdef PACKTREE_HAVE_DEPLOY_ROBOT
   packtree::cli::AddRobotCommands(app, run);
 #endif
+#ifdef PACKTREE_HAVE_DEPLOY_RUNTIME
+  packtree::cli::AddExportCommand(app, run);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
