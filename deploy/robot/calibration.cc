@@ -27,6 +27,7 @@ void ForEachCellField(Config& c, F&& f) {
   f("retreat_mm", c.retreat_mm);
   f("release_height_mm", c.release_height_mm);
   f("wall_clearance_mm", c.wall_clearance_mm);
+  f("container_walls", c.container_walls);
   f("tcp_offset", c.tcp_offset);
   f("workspace_min_m", c.workspace_min_m);
   f("workspace_max_m", c.workspace_max_m);
@@ -48,6 +49,7 @@ void ForEachCellField(Config& c, F&& f) {
 }
 
 json ToJson(double v) { return v; }
+json ToJson(bool v) { return v; }
 json ToJson(const std::string& v) { return v; }
 json ToJson(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }
 json ToJson(const UrPose& p) { return json::array({p.x, p.y, p.z, p.rx, p.ry, p.rz}); }
@@ -60,6 +62,12 @@ Status FromJson(const json& j, const std::string& where, double& out) {
   if (!std::isfinite(out)) return InvalidArgument(where + ": not a finite number");
   return Status::Ok();
 }
+Status FromJson(const json& j, const std::string& where, bool& out) {
+  if (!j.is_boolean()) return InvalidArgument(where + ": expected true or false");
+  out = j.get<bool>();
+  return Status::Ok();
+}
+
 Status FromJson(const json& j, const std::string& where, std::string& out) {
   if (!j.is_string()) return InvalidArgument(where + ": expected a string");
   out = j.get<std::string>();

@@ -35,12 +35,16 @@ struct SpeedAccel {
 };
 
 struct CellConfig {
-  double grid_unit_mm = 20;                 // one policy grid unit
-  Vec3 container_inner_mm{200, 200, 200};   // inner length (x), width (y), height (z)
-  double approach_mm = 80;                  // place side: the approach pose above the release
-  double retreat_mm = 80;                   // place side: the retreat above the release
-  double release_height_mm = 5;             // box bottom above its landing surface at release
-  double wall_clearance_mm = 3;             // the fingers' footprint keeps this from the walls
+  double grid_unit_mm = 20;                // one policy grid unit
+  Vec3 container_inner_mm{200, 200, 200};  // inner length (x), width (y), height (z)
+  double approach_mm = 80;                 // place side: the approach pose above the release
+  double retreat_mm = 80;                  // place side: the retreat above the release
+  double release_height_mm = 5;            // box bottom above its landing surface at release
+  double wall_clearance_mm = 3;            // the fingers' footprint keeps this from the walls
+  // false: the container is an area marked on the table, without walls (the seed paper's "a
+  // container of 200 x 200 x 200 mm is defined in front of the arm"): the wall clearance is not
+  // checked. Neither mode checks the fingers against boxes already placed (docs/deploy.md).
+  bool container_walls = true;
   UrPose tcp_offset{0, 0, 0.16, 0, 0, 0};   // flange -> TCP (the gripper's fingertip centre)
   Vec3 workspace_min_m{-0.9, -0.9, -0.05};  // base frame bounds of every TCP position
   Vec3 workspace_max_m{0.9, 0.9, 0.9};

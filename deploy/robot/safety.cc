@@ -66,7 +66,7 @@ Status CheckPlan(const PickPlacePlan& plan, const CellConfig& c) {
   const double* f = plan.finger_footprint_mm;
   const double k = c.wall_clearance_mm;
   const double room[2] = {c.container_inner_mm[0], c.container_inner_mm[1]};
-  for (int i = 0; i < 2; ++i)
+  for (int i = 0; i < 2 && c.container_walls; ++i)
     if (!(f[i] >= k && f[i + 2] <= room[i] - k))
       return Refuse(
           "at the release the fingers span %.1f..%.1f mm on %c, closer than the wall clearance "

@@ -422,7 +422,7 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     else if (!f.reachable)
       s.rejected = "outside the pick region";
   }
-  if (faces.empty()) return NotFound("no box above the table plane");
+  if (faces.empty()) return NotFound(kEmptyPickArea);
 
   // 7. Choose: the highest eligible face (ties: the first found, i.e. deterministic).
   MeasuredBox out;

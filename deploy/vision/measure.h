@@ -117,6 +117,9 @@ struct MeasuredBox {
 // image border, not next to a higher face, a full rectangle) and whose grasp point lies in the
 // pick region. Errors: invalid image, no plane, nothing above the plane, no eligible box (the
 // message lists why each face was rejected). An unmeasurable box is a result, not an error.
+// The NotFound message of MeasureNextBox when nothing stands on the table: the pick area is empty
+// (other NotFound messages: boxes are there but none can be picked).
+inline constexpr const char* kEmptyPickArea = "no box above the table plane";
 StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureContext& capture,
                                      const MeasureOptions& options);
 

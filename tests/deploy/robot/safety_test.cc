@@ -120,6 +120,11 @@ TEST(SafetyGateTest, WallClearanceOfTheFingers) {
   CellConfig strict;
   strict.wall_clearance_mm = 7.5;
   ExpectRefused(CheckPlan(near_wall, strict), "wall clearance 7.5");
+  // A container marked on the table (no walls): the wall clearance is not checked.
+  CellConfig open = c;
+  open.container_walls = false;
+  EXPECT_TRUE(CheckPlan(Plan(open, {{3, 0, 0, 2, 2, 2}, 0}), open).ok());
+  EXPECT_TRUE(CheckPlan(Plan(open, {{0, 0, 0, 2, 2, 2}, 0}), open).ok());
 }
 
 TEST(SafetyGateTest, BoxInsideTheContainer) {
