@@ -40,7 +40,7 @@ struct MeasureOptions {
   // Added to the measured sides and height (mm): minus the median signed error of the
   // uncorrected pipeline on the synthetic D435 scenes (`packtree measure-accuracy --seed 2
   // --scenes 200 --calibrate-bias`, docs/deploy_vision.md; calibrate again on the real cell).
-  double bias_length_mm = -0.21, bias_width_mm = -0.25, bias_height_mm = 0;
+  double bias_length_mm = -0.24, bias_width_mm = -0.32, bias_height_mm = 0;
   // The table plane: RANSAC (seeded, deterministic) then least squares on the inliers.
   int ransac_iterations = 300;
   double plane_inlier_mm = 4;
