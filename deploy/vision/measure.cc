@@ -349,7 +349,7 @@ StatusOr<MeasuredBox> MeasureNextBox(const DepthImage& image, const CaptureConte
     faces.push_back(std::move(f));
   }
 
-  // 6. What each face stands on and what is beside it: the cells ~3..7 mm away are higher
+  // 6. What each face stands on and what is beside it: the cells ~3..8 mm away are higher
   // faces, the plane, or lower faces. Cells beside exactly one side of the rectangle (not off a
   // corner) say what that side borders: a box stacked on another has the lower box's top beside
   // two or more of its sides, a box touching a lower box beside one. A lower face beside one
