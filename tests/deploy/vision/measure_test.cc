@@ -170,6 +170,17 @@ TEST(MeasureNextBox, StackedPairMeasuresTheUpperFromTheLowersTop) {
   }
 }
 
+TEST(MeasureNextBox, AmbiguousSupportIsReportedNotGuessed) {
+  // A 60 x 60 box flush with three sides of a 70 x 60 box below it: only a 10 mm strip of the
+  // lower top shows, which is no box by itself. Stacked, or standing beside a hidden box?
+  TestCell cell = MakeTestCell();
+  cell.scene.boxes.push_back(BoxAt(cell, 70, 60, 40, 0, 0, 0));
+  cell.scene.boxes.push_back(BoxAt(cell, 60, 60, 20, -5, 0, 0, /*bottom_mm=*/40));
+  const MeasuredBox m = MeasureOk(cell, Noisy(14));
+  EXPECT_FALSE(m.measurable);
+  EXPECT_NE(m.reason.find("ambiguous support"), std::string::npos) << m.reason;
+}
+
 TEST(MeasureNextBox, HolesDoNotChangeTheMeasurement) {
   TestCell cell = MakeTestCell();
   cell.scene.boxes.push_back(BoxAt(cell, 80, 60, 40, 0, 10, 60));
