@@ -43,5 +43,7 @@ void AddRobotCommands(CLI::App& app, std::function<int()>& run);
 // `packtree export` and `packtree bundle check|bench` (tools/export_command.cc; built with
 // deploy/runtime, PACKTREE_HAVE_DEPLOY_RUNTIME).
 void AddExportCommand(CLI::App& app, std::function<int()>& run);
+// `packtree cell` (tools/cell_command.cc; built with deploy/cell, PACKTREE_HAVE_DEPLOY_CELL).
+void AddCellCommand(CLI::App& app, std::function<int()>& run);
 
 }  // namespace packtree::cli

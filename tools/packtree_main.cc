@@ -43,6 +43,9 @@ int main(int argc, char** argv) {
 #ifdef PACKTREE_HAVE_DEPLOY_RUNTIME
   packtree::cli::AddExportCommand(app, run);
 #endif
+#ifdef PACKTREE_HAVE_DEPLOY_CELL
+  packtree::cli::AddCellCommand(app, run);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

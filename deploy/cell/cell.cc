@@ -62,7 +62,9 @@ StatusOr<vision::DepthImage> SyntheticCamera::Capture(vision::CaptureContext* co
   Refill();
   vision::NoiseModel noise = options_.noise;
   noise.seed = options_.seed;
-  noise.stream = static_cast<uint64_t>(captures_++);
+  // The noise of a capture depends on what is on the table (how many boxes left it so far), not
+  // on how many captures came before, so a resumed run sees the images an uninterrupted one did.
+  noise.stream = static_cast<uint64_t>(removed_);
   context->base_from_tool = base_from_tool_;
   context->tool_from_camera = tool_from_camera_;
   return vision::RenderDepth(intrinsics_, base_from_tool_ * tool_from_camera_, scene_, noise);
@@ -77,6 +79,7 @@ void SyntheticCamera::Removed(const vision::Vec3& grasp) {
     if (dist < best_d) best_d = dist, best = i;
   }
   if (best < scene_.boxes.size()) scene_.boxes.erase(scene_.boxes.begin() + best);
+  ++removed_;
   Refill();
 }
 

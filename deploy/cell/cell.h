@@ -64,7 +64,7 @@ class SyntheticCamera final : public Camera {
   vision::SyntheticScene scene_;
   vision::Intrinsics intrinsics_;
   vision::Transform tool_from_camera_, base_from_tool_;
-  int captures_ = 0, refills_ = 0;
+  int removed_ = 0, refills_ = 0;
 };
 
 struct CellOptions {
