@@ -5,8 +5,9 @@
 #      rollout, train, tools, cli, fuzz, stress; the stress run is bounded by
 #      PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
 #   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress`;
-#   3. ThreadSanitizer build, the rollout and train tests on one CPU (the HDF5 writer thread and
-#      other std::threads; oneTBB is not instrumented, see docs/reliability.md);
+#   3. ThreadSanitizer build, the rollout and train tests and those labelled threads (the fake UR
+#      controller's server thread) on one CPU (the HDF5 writer thread and other std::threads;
+#      oneTBB is not instrumented, see docs/reliability.md);
 #   4. libFuzzer build (clang, ASan + UBSan), every fuzz target for PACKTREE_FUZZ_SECONDS (60)
 #      from its committed seed corpus;
 #   5. the model layer alone (-DPACKTREE_BUILD_ROLLOUT=OFF: no oneTBB is even searched for), its
@@ -58,7 +59,7 @@ tsan() {
         -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   # Only the test programs labelled rollout or train (test name = target name) and their deps.
   local targets
-  targets=$(cd build-tsan && ctest -N -L '^(rollout|train)$' 2>/dev/null | awk '/Test +#[0-9]+:/ {print $3}')
+  targets=$(cd build-tsan && ctest -N -L '^(rollout|train|threads)$' 2>/dev/null | awk '/Test +#[0-9]+:/ {print $3}')
   [ -n "$targets" ]
   # shellcheck disable=SC2086
   cmake --build build-tsan -j"$jobs" --target $targets
@@ -69,7 +70,7 @@ tsan() {
   # checked in full.
   cd build-tsan && \
     TSAN_OPTIONS="suppressions=$PWD/../tests/stress/tsan.supp halt_on_error=1 second_deadlock_stack=1" \
-    taskset -c 0 ctest --output-on-failure -j"$jobs" --timeout 1800 -L '^(rollout|train)$'
+    taskset -c 0 ctest --output-on-failure -j"$jobs" --timeout 1800 -L '^(rollout|train|threads)$'
 }
 
 fuzz() {

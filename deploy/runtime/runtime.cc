@@ -146,6 +146,10 @@ StatusOr<std::optional<Placement>> Runtime::Decide(Item item) {
   if (!arrived.ok()) return Status(arrived.code(), "decide: " + arrived.message());
   if (!running_) return std::optional<Placement>();
   const Decision d = policy_->Decide(*env_, rng_);
+  if (d.none() && env_->EndWithoutLeaves()) {  // scheme none: no proposal was admitted
+    running_ = false;
+    return std::optional<Placement>();
+  }
   Placement p;
   p.box = d.candidate >= 0 ? env_->candidates().placement(d.candidate) : d.placement;
   p.orientation = OrientationOf(item.size, p.box.size(), setting_->orientation_count);

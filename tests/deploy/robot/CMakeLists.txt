@@ -6,5 +6,5 @@ if(TARGET packtree_deploy_robot)
     DEPS packtree::deploy_robot LABELS deploy)
   packtree_add_test(deploy_robot_links_test
     SOURCES rtde_test.cc links_test.cc
-    DEPS packtree::deploy_robot LABELS deploy)
+    DEPS packtree::deploy_robot LABELS deploy threads)
 endif()
