@@ -15,7 +15,7 @@ import os
 import sys
 
 ARMS = {"full": "(1) SW-GAN + diffusion", "plain": "(2) w/o SW-GAN", "ems": "(3) w/o both (EMS only)",
-        "dfonly": "(4) diffusion only"}
+        "dfonly": "(4) diffusion only", "full0.5": "(1) with the first gate (diffusion_join 0.5)"}
 
 
 def run_row(folder):

@@ -59,7 +59,7 @@ struct TrainConfig : model::ModelConfig {
   double diffusion_coef = 1.0;
   std::string diffusion_target = "advantage";
   std::string diffusion_condition = "detached";
-  double diffusion_join = 0.5;
+  double diffusion_join = 0.25;
   // Validation (greedy, on a fixed set never used for testing) and checkpoints.
   int32_t val_sequences = 200;
   uint64_t val_seed = 1000003;
