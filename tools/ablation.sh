@@ -23,9 +23,9 @@ for run in "$@"; do
   [ -f "$dir/done" ] && continue
   case $arm in
     ems) extra=(); steps=6500000 ;;
-    full) extra=(--set diffusion_samples=16); steps=2500000 ;;
+    full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=2500000 ;;
     dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=2500000 ;;
-    plain) extra=(--set diffusion_samples=16 --set encoder=gat); steps=2500000 ;;
+    plain) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set encoder=gat); steps=2500000 ;;
     *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain)" >&2; exit 2 ;;
   esac
   evalset=(--set capacity.max_candidates=50)
