@@ -3,24 +3,9 @@
 # Every bad input must exit non-zero with one line on stderr naming the problem, and leave no
 # output file behind; good inputs must produce the documented outputs.
 set -u
-bin=$1
-src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0
-fail=0
-
 # shellcheck source=tests/cli/expect.sh
-source "$src/tests/cli/expect.sh"
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
-expect_ok() {  # expect_ok args...
-  if "$bin" "$@" >"$tmp/out.txt" 2>"$tmp/err.txt"; then
-    pass=$((pass + 1))
-  else
-    fail=$((fail + 1))
-    echo "FAIL: packtree $* exited non-zero: $(cat "$tmp/err.txt")"
-  fi
-}
 
 printf 'seq,idx,l,w,h\n0,0,1,1,1\n0,1,2,2\n' >"$tmp/short.csv"
 printf 'seq,idx,l,w,h\n0,0,1,1,1\n0,1,2,2,0\n' >"$tmp/zero.csv"

@@ -4,21 +4,8 @@
 # documented files, bad ones exit non-zero with one line naming the file and field and leave
 # nothing behind.
 set -u
-bin=$1
-src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0
-fail=0
 # shellcheck source=tests/cli/expect.sh
-source "$src/tests/cli/expect.sh"
-
-check() {  # check "what" command...: the command must succeed
-  local what=$1
-  shift
-  if "$@" >/dev/null 2>"$tmp/err.txt"; then pass=$((pass + 1)); else
-    fail=$((fail + 1)); echo "FAIL: $what: $(cat "$tmp/err.txt")"; fi
-}
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
 printf '{"origin": [0.42, -0.1, 0.02], "x_point": [0.6, -0.1, 0.02], "y_point": [0.47, 0.05, 0.02]}' >"$tmp/points.json"
 printf '{"origin": [0.42, -0.1, 0.02], "x_point": [0.6, -0.1, 0.02], "y_point": [0.5, -0.1, 0.02]}' >"$tmp/collinear.json"

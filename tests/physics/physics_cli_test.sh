@@ -3,15 +3,8 @@
 # `packtree physics`: bad inputs exit non-zero with one line naming the file, line or field;
 # good inputs print the documented table and JSON; two runs give the same output.
 set -u
-bin=$1
-src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0
-fail=0
-
 # shellcheck source=tests/cli/expect.sh
-source "$src/tests/cli/expect.sh"
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
 expect_ok() {  # expect_ok OUT args...: stdout into OUT
   local out=$1

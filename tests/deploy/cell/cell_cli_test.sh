@@ -3,17 +3,9 @@
 # through the in-process fake controller; its placements equal `packtree eval --dump` on the
 # measured items; a paused run resumes from its log to the same end; bad inputs fail with one line.
 #   cell_cli_test.sh PACKTREE SOURCE_DIR
-bin=$1 src=$2
-pass=0 fail=0
+set -u
 # shellcheck source=../../cli/expect.sh
-. "$src/tests/cli/expect.sh"
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-check() {  # check "what" command...: the command must succeed
-  local what=$1; shift
-  if "$@" >/dev/null 2>"$tmp/err"; then pass=$((pass + 1)); else
-    fail=$((fail + 1)); echo "FAIL: $what: $(cat "$tmp/err")"; fi
-}
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
 check "export" "$bin" export "$src/models/pct-s1.h5" --out "$tmp/b.h5"
 check "cell" "$bin" cell --bundle "$tmp/b.h5" --robot fake --containers 2 --boxes 30 \

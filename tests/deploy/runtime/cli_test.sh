@@ -5,24 +5,9 @@
 # and a tiny trained model with a diffusion proposer); every bad input exits non-zero with one
 # line on stderr and leaves no file behind.
 set -u
-bin=$1
-src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0
-fail=0
-
 # shellcheck source=tests/cli/expect.sh
-source "$src/tests/cli/expect.sh"
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
-expect_ok() {  # expect_ok args...: exit 0 (stdout in $tmp/out.txt)
-  if "$bin" "$@" >"$tmp/out.txt" 2>"$tmp/err.txt"; then
-    pass=$((pass + 1))
-  else
-    fail=$((fail + 1))
-    echo "FAIL: packtree $* exited non-zero: $(cat "$tmp/err.txt")"
-  fi
-}
 expect_same() {  # expect_same A B what
   if cmp -s "$1" "$2"; then
     pass=$((pass + 1))

@@ -3,26 +3,9 @@
 # `packtree measure-accuracy`: bad options exit non-zero with one line naming the option and
 # write nothing; a small run prints the table, its JSON parses, --out is written.
 set -u
-bin=$1
-src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0
-fail=0
-
 # shellcheck source=tests/cli/expect.sh
-source "$src/tests/cli/expect.sh"
+source "$2/tests/cli/expect.sh" "$1" "$2"
 
-check() {  # check "what" command...: the command must succeed
-  local what=$1
-  shift
-  if "$@"; then
-    pass=$((pass + 1))
-  else
-    fail=$((fail + 1))
-    echo "FAIL: $what"
-  fi
-}
 
 expect_fail "--scenes must be >= 1" measure-accuracy --scenes 0 --out "$tmp/none.md"
 expect_fail "--grid-mm must be > 0" measure-accuracy --grid-mm 0
