@@ -9,7 +9,8 @@
 //
 // The expected numbers are what the CLI printed (`utilization` of --json) at commit 0a37329,
 // before the model layer existed, for the same episodes (sequence k of seed 1, environment seed
-// 1 * 1000003 + k, policy stream Rng(seed, 1), as rollout/evaluation.cc (packtree eval) and core RunEpisode use):
+// 1 * 1000003 + k, policy stream Rng(seed, 1), as rollout/evaluation.cc (packtree eval) and core
+// RunEpisode use):
 // (each command on one line):
 //   packtree eval --setting pct-s1 --policy models/pct-s1.h5 --count 1 --seed 1
 //     --set capacity.max_candidates=50 --json     -> utilization 0.749, num 22.0
