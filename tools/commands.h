@@ -35,7 +35,8 @@ void AddPlotCommand(CLI::App& app, std::function<int()>& run);
 void AddRenderCommand(CLI::App& app, std::function<int()>& run);
 // `packtree physics` (tools/physics_command.cc; fails with a message without physics/).
 void AddPhysicsCommand(CLI::App& app, std::function<int()>& run);
-// `packtree measure-accuracy` (tools/vision_command.cc; fails with a message without deploy/vision).
+// `packtree measure-accuracy` (tools/vision_command.cc; fails with a message without
+// deploy/vision).
 void AddMeasureAccuracyCommand(CLI::App&, std::function<int()>&);
 // `packtree fake-robot` and `packtree calibrate` (tools/robot_command.cc; built with
 // deploy/robot, PACKTREE_HAVE_DEPLOY_ROBOT).

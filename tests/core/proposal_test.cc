@@ -23,10 +23,10 @@
 namespace packtree {
 namespace {
 
-using testing_helpers::PlaceAll;
-using testing_helpers::SmallSetting;
 using testing::Checker;
 using testing::StepCheck;
+using testing_helpers::PlaceAll;
+using testing_helpers::SmallSetting;
 
 TEST(Proposal, EveryFeasiblePlacementRoundTrips) {
   for (int orientations : {1, 2, 6}) {
