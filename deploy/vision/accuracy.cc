@@ -43,6 +43,13 @@ bool FarFromAll(const std::vector<SyntheticBox>& boxes, const SyntheticBox& b) {
   return true;
 }
 
+// Puts `box`'s centre at (along, lateral) in `ref`'s own frame (its x axis at ref.yaw_deg).
+void PlaceAtOffset(const SyntheticBox& ref, double along, double lateral, SyntheticBox* box) {
+  const double c = std::cos(ref.yaw_deg * M_PI / 180), s = std::sin(ref.yaw_deg * M_PI / 180);
+  box->x = ref.x + along * c - lateral * s;
+  box->y = ref.y + along * s + lateral * c;
+}
+
 }  // namespace
 
 RandomScene MakeRandomScene(SceneKind kind, const Intrinsics& in, const MeasureOptions& o,
@@ -96,11 +103,9 @@ RandomScene MakeRandomScene(SceneKind kind, const Intrinsics& in, const MeasureO
       SyntheticBox a = random_box(0.04), b = random_box(0);
       while (b.h == a.h) b.h = GridSide(rng, o, lo, hi);
       b.yaw_deg = a.yaw_deg;
-      const double c = std::cos(a.yaw_deg * M_PI / 180), s = std::sin(a.yaw_deg * M_PI / 180);
       const double along = 0.5 * (a.l + b.l),
                    lateral = Uniform(rng, -0.5, 0.5) * std::abs(a.w - b.w);
-      b.x = a.x + along * c - lateral * s;
-      b.y = a.y + along * s + lateral * c;
+      PlaceAtOffset(a, along, lateral, &b);
       boxes.push_back(a);
       boxes.push_back(b);
       break;
@@ -117,10 +122,7 @@ RandomScene MakeRandomScene(SceneKind kind, const Intrinsics& in, const MeasureO
       upper.bottom = lower.h;
       const double mx = 0.5 * (lower.l - upper.l) - 0.010, my = 0.5 * (lower.w - upper.w) - 0.010;
       const double dx = Uniform(rng, -mx, mx), dy = Uniform(rng, -my, my);
-      const double c = std::cos(lower.yaw_deg * M_PI / 180),
-                   s = std::sin(lower.yaw_deg * M_PI / 180);
-      upper.x = lower.x + dx * c - dy * s;
-      upper.y = lower.y + dx * s + dy * c;
+      PlaceAtOffset(lower, dx, dy, &upper);
       boxes.push_back(lower);
       boxes.push_back(upper);
       break;
