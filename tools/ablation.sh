@@ -3,8 +3,9 @@
 # resumable: a run with a checkpoint_last.h5 and no `done` file continues (--resume); a finished run
 # is skipped. Every run has a fixed step budget (so load on a shared machine cannot change its
 # result), chosen as 10 minutes of that arm's training throughput on a quiet machine
-# (docs/benchmarks.md): EMS only 10,900 steps/s -> 6.5 M steps; EMS + 16 proposals 4,100 steps/s
-# -> 2.5 M steps. After training: `eval` of the best checkpoint on 2,000 test sequences of seeds 1
+# (docs/benchmarks.md, "quiet machine"): EMS only 12,681 steps/s -> 7.6 M steps; EMS + 16 proposals
+# 5,810 steps/s -> 3.5 M steps. A finished run whose budget (OUT/RUN/budget) is below today's is
+# extended from its last checkpoint (a resume is bit-identical to one longer run). After training: `eval` of the best checkpoint on 2,000 test sequences of seeds 1
 # and 2 (test_seed1.json, test_seed2.json).
 #   tools/ablation.sh BIN OUT RUN...      RUN = arm:setting:seed, arm one of
 #     ems     (3) w/o SW-GAN and diffusion: today's EMS-only policy
@@ -20,14 +21,17 @@ log() { echo "$(date -u +%FT%TZ) $*" >> "$out/queue.log"; }
 for run in "$@"; do
   IFS=: read -r arm setting seed <<< "$run"
   name=$arm-$setting-seed$seed dir=$out/$arm-$setting-seed$seed
-  [ -f "$dir/done" ] && continue
   case $arm in
-    ems) extra=(); steps=6500000 ;;
-    full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=2500000 ;;
-    dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=2500000 ;;
-    plain) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set encoder=gat); steps=2500000 ;;
+    ems) extra=(); steps=7600000 ;;
+    full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=3500000 ;;
+    dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=3500000 ;;
+    plain) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set encoder=gat); steps=3500000 ;;
     *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain)" >&2; exit 2 ;;
   esac
+  if [ -f "$dir/done" ]; then
+    [ "$(cat "$dir/budget" 2>/dev/null || echo 0)" -ge "$steps" ] && continue
+    rm -f "$dir/done"; log "extend $name to $steps steps"
+  fi
   evalset=(--set capacity.max_candidates=50)
   [ "$arm" = dfonly ] && evalset+=(--set scheme=none)
   resume=()
@@ -42,5 +46,5 @@ for run in "$@"; do
       "${evalset[@]}" --json > "$dir/test_seed$s.json" 2> "$dir/eval$s.err" ||
       log "FAILED eval $name seed $s"
   done
-  touch "$dir/done"; log "done $name"
+  echo "$steps" > "$dir/budget"; touch "$dir/done"; log "done $name"
 done

@@ -17,6 +17,11 @@
 # Set PACKTREE_TEST_STAGES to a subset of "release asan tsan fuzz model" to run only those.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+# Sanitizer and fuzz builds: line tables only (-g1 is all a sanitizer's stack trace needs) and, for
+# ASan + UBSan, -O1 (the optimisation level ASan's authors recommend): about 45% less compile time
+# than -O2 -g on the Eigen-heavy units (docs/reliability.md).
+asan_flags=(-DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG")
+g1_flags=(-DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG")
 jobs=$(nproc)
 start=$(date +%s)
 stages=${PACKTREE_TEST_STAGES:-release asan tsan fuzz model}
@@ -45,7 +50,7 @@ release() {
 }
 
 asan() {
-  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPACKTREE_SANITIZE=address \
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo "${asan_flags[@]}" -DPACKTREE_SANITIZE=address \
         -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-asan -j"$jobs"
   # tests/lsan.supp: HDF5's own strdup'd strings (H5MM_xstrdup), kept past exit by the library.
@@ -55,7 +60,7 @@ asan() {
 }
 
 tsan() {
-  cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPACKTREE_SANITIZE=thread \
+  cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo "${g1_flags[@]}" -DPACKTREE_SANITIZE=thread \
         -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   # Only the test programs labelled rollout or train (test name = target name) and their deps.
   local targets
@@ -74,7 +79,7 @@ tsan() {
 }
 
 fuzz() {
-  CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo "${g1_flags[@]}" \
         -DPACKTREE_BUILD_FUZZERS=ON -DPACKTREE_BUILD_TESTS=OFF -DPACKTREE_BUILD_BENCHMARKS=OFF \
         -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-fuzz -j"$jobs" --target packtree_fuzzers
