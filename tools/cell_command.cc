@@ -1,4 +1,6 @@
 // `packtree cell`: the online packing loop of the robot cell (deploy/cell/cell.h, docs/deploy.md).
+#include <sys/stat.h>
+
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -14,15 +16,22 @@ namespace {
 
 namespace cell = packtree::deploy::cell;
 namespace robot = packtree::deploy::robot;
+namespace vision = packtree::deploy::vision;
 
 struct CellCliOptions {
   std::string bundle, camera = "synthetic", robot = "fake", log = "cell_log.jsonl";
-  std::string items, placements, cell_config, container_frame;
+  std::string items, placements, cell_config, container_frame, record, tool_from_camera;
   int containers = 1, boxes = 60, max_placements = 0;
   uint64_t seed = 1, scene_seed = 1;
-  double deadline_s = 30;
+  double deadline_s = 30, check_mm = 0, view_height_mm = 550;
+  std::vector<double> nudge;  // synthetic camera: placement, dx_mm, dy_mm
   bool dry_run = false, resume = false;
 };
+
+bool IsDirectory(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
 
 int RunCellCommand(const CellCliOptions& o) {
   StatusOr<std::unique_ptr<deploy::Runtime>> rt = deploy::Runtime::Open(o.bundle);
@@ -40,23 +49,53 @@ int RunCellCommand(const CellCliOptions& o) {
     if (!f.ok()) return Fail(f.status());
     frame = *f;
   }
-  if (o.camera != "synthetic")
+  std::unique_ptr<cell::Camera> source;
+  if (o.camera == "realsense") {
     return Fail(FailedPrecondition(
-        "--camera " + o.camera +
-        ": only the synthetic camera is implemented (a folder of captures and librealsense are "
-        "open items of docs/deploy.md)"));
-  // The synthetic pick area: --boxes items of the bundle's setting, generated from --scene-seed.
-  std::vector<Size3> items;
-  for (uint64_t k = 0; static_cast<int>(items.size()) < o.boxes; ++k) {
-    StatusOr<ItemSequence> s = GenerateSequence((*rt)->setting(), o.scene_seed, k);
-    if (!s.ok()) return Fail(s.status());
-    for (const Item& i : *s) items.push_back(i.size);
+        "--camera realsense: this build has no RealSense back end (librealsense2 is not in "
+        "Debian 12); record the D435i's aligned depth with the arm pose into a folder "
+        "(docs/deploy.md, \"A folder of captures\") and pass --camera DIR"));
+  } else if (o.camera == "synthetic") {
+    // The synthetic pick area: --boxes items of the bundle's setting, from --scene-seed.
+    std::vector<Size3> items;
+    for (uint64_t k = 0; static_cast<int>(items.size()) < o.boxes; ++k) {
+      StatusOr<ItemSequence> s = GenerateSequence((*rt)->setting(), o.scene_seed, k);
+      if (!s.ok()) return Fail(s.status());
+      for (const Item& i : *s) items.push_back(i.size);
+    }
+    items.resize(o.boxes);
+    cell::SyntheticPickOptions po;
+    po.grid_mm = config.grid_unit_mm;
+    po.seed = o.scene_seed;
+    if (!o.nudge.empty()) {
+      if (o.nudge.size() != 3 || o.nudge[0] < 0 || o.nudge[0] != static_cast<int>(o.nudge[0]))
+        return Fail(InvalidArgument("--nudge: give K,DX,DY (placement K >= 0, millimetres)"));
+      po.nudge_placement = static_cast<int>(o.nudge[0]);
+      po.nudge_mm[0] = o.nudge[1];
+      po.nudge_mm[1] = o.nudge[2];
+    }
+    source = std::make_unique<cell::SyntheticCamera>(items, po);
+  } else if (IsDirectory(o.camera)) {
+    const std::string f =
+        o.tool_from_camera.empty() ? o.camera + "/tool_from_camera.json" : o.tool_from_camera;
+    StatusOr<vision::Transform> t = vision::ReadTransformJson(f, "tool_from_camera");
+    if (!t.ok()) return Fail(t.status());
+    StatusOr<std::unique_ptr<cell::DirectoryCamera>> d = cell::DirectoryCamera::Open(o.camera, *t);
+    if (!d.ok()) return Fail(d.status());
+    source = std::move(*d);
+  } else {
+    return Fail(InvalidArgument("--camera " + o.camera +
+                                ": not 'synthetic', 'realsense' or a folder of captures"));
   }
-  items.resize(o.boxes);
-  cell::SyntheticPickOptions po;
-  po.grid_mm = config.grid_unit_mm;
-  po.seed = o.scene_seed;
-  cell::SyntheticCamera camera(items, po);
+  if (!o.nudge.empty() && o.camera != "synthetic")
+    return Fail(InvalidArgument("--nudge: only the synthetic camera moves boxes"));
+  std::unique_ptr<cell::RecordingCamera> recorder;
+  if (!o.record.empty()) {
+    if (!IsDirectory(o.record) && ::mkdir(o.record.c_str(), 0755) != 0)
+      return Fail(IoError("--record " + o.record + ": cannot create the folder"));
+    recorder = std::make_unique<cell::RecordingCamera>(*source, o.record);
+  }
+  cell::Camera& camera = recorder ? static_cast<cell::Camera&>(*recorder) : *source;
 
   std::unique_ptr<robot::FakeController> fake;
   std::unique_ptr<robot::UrRobot> ur;
@@ -92,6 +131,9 @@ int RunCellCommand(const CellCliOptions& o) {
   co.log_path = o.log;
   co.items_path = o.items;
   co.placements_path = o.placements;
+  co.container_check = o.check_mm > 0;
+  co.check.tolerance_mm = o.check_mm;
+  co.view_height_mm = o.view_height_mm;
   StatusOr<cell::CellSummary> s = cell::RunCell(**rt, camera, ur.get(), config, frame, co, resume);
   if (!s.ok()) return Fail(s.status());
   std::printf("cell: %d container(s), %d boxes placed, %d set aside; %s (log %s)\n", s->containers,
@@ -111,8 +153,22 @@ void AddCellCommand(CLI::App& app, std::function<int()>& run) {
   auto* cmd = app.add_subcommand(
       "cell", "The robot cell's online loop: measure a box, decide, plan, send, observe");
   cmd->add_option("--bundle", o->bundle, "Bundle written by packtree export")->required();
-  cmd->add_option("--camera", o->camera, "synthetic (a generated pick area)")
+  cmd->add_option("--camera", o->camera,
+                  "synthetic (a generated pick area), DIR (a folder of captures) or realsense")
       ->capture_default_str();
+  cmd->add_option("--record", o->record, "Write every capture into this folder (--camera DIR)");
+  cmd->add_option("--tool-from-camera", o->tool_from_camera,
+                  "--camera DIR: the hand-eye file (default DIR/tool_from_camera.json)");
+  cmd->add_option("--container-check", o->check_mm,
+                  "After each placement, look at the container: stop when a height differs by "
+                  "more than this many mm (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--view-height", o->view_height_mm,
+                  "Container check: the camera's height above the container floor (mm)")
+      ->capture_default_str();
+  cmd->add_option("--nudge", o->nudge,
+                  "Synthetic camera: the K-th placement's box lands DX,DY mm off (K,DX,DY)")
+      ->delimiter(',');
   cmd->add_option("--robot", o->robot, "fake (a fake UR controller on loopback) or a UR's host")
       ->capture_default_str();
   cmd->add_flag("--dry-run", o->dry_run, "Plan and gate every motion, send nothing");

@@ -21,7 +21,19 @@ vision::Vec3 TopCentre(const vision::SyntheticScene& scene, const vision::Synthe
   return scene.base_from_plane.Apply({b.x, b.y, b.bottom + b.h});
 }
 
+std::string Padded(const char* stem, int k) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%s_%04d", stem, k);
+  return text;
+}
+
 }  // namespace
+
+StatusOr<vision::DepthImage> Camera::CaptureContainer(int, const vision::Transform&,
+                                                      const vision::Transform&,
+                                                      vision::CaptureContext*) {
+  return FailedPrecondition("this camera cannot look at the container (the container check)");
+}
 
 // ---- the synthetic pick area
 
@@ -83,6 +95,115 @@ void SyntheticCamera::Removed(const vision::Vec3& grasp) {
   Refill();
 }
 
+void SyntheticCamera::Placed(int container, const Box3& p) {
+  if (container < 0) return;
+  if (static_cast<int>(landed_.size()) <= container) landed_.resize(container + 1);
+  const double g = options_.grid_mm / 1000.0;
+  vision::SyntheticBox b;
+  b.l = p.l * g;
+  b.w = p.w * g;
+  b.h = p.h * g;
+  b.x = (p.x + 0.5 * p.l) * g;
+  b.y = (p.y + 0.5 * p.w) * g;
+  b.bottom = p.z * g;
+  if (placements_++ == options_.nudge_placement) {
+    b.x += options_.nudge_mm[0] / 1000.0;
+    b.y += options_.nudge_mm[1] / 1000.0;
+  }
+  landed_[container].push_back(b);
+}
+
+StatusOr<vision::DepthImage> SyntheticCamera::CaptureContainer(
+    int container, const vision::Transform& base_from_tool,
+    const vision::Transform& base_from_container, vision::CaptureContext* context) {
+  vision::SyntheticScene scene;
+  scene.base_from_plane = base_from_container;
+  if (container >= 0 && container < static_cast<int>(landed_.size()))
+    scene.boxes = landed_[container];
+  vision::NoiseModel noise = options_.noise;
+  noise.seed = options_.seed;
+  noise.stream = 0x10000 + static_cast<uint64_t>(placements_);
+  context->base_from_tool = base_from_tool;
+  context->tool_from_camera = tool_from_camera_;
+  return vision::RenderDepth(intrinsics_, base_from_tool * tool_from_camera_, scene, noise);
+}
+
+// ---- a folder of captures, and recording one
+
+StatusOr<std::unique_ptr<DirectoryCamera>> DirectoryCamera::Open(
+    const std::string& dir, const vision::Transform& tool_from_camera) {
+  StatusOr<vision::Intrinsics> in = vision::ReadIntrinsicsJson(dir + "/intrinsics.json");
+  if (!in.ok()) return in.status();
+  std::unique_ptr<DirectoryCamera> c(new DirectoryCamera());
+  c->dir_ = dir;
+  c->intrinsics_ = *in;
+  c->tool_from_camera_ = tool_from_camera;
+  return c;
+}
+
+StatusOr<vision::DepthImage> DirectoryCamera::Read(const std::string& stem,
+                                                   vision::CaptureContext* context) {
+  const std::string png = dir_ + "/" + stem + ".png", json = dir_ + "/" + stem + ".json";
+  StatusOr<vision::Transform> pose = vision::ReadTransformJson(json, "base_from_tool");
+  if (!pose.ok()) return pose.status();
+  StatusOr<vision::DepthImage> image = vision::ReadDepthPng(png, intrinsics_);
+  if (!image.ok()) return image.status();
+  context->base_from_tool = *pose;
+  context->tool_from_camera = tool_from_camera_;
+  return image;
+}
+
+StatusOr<vision::DepthImage> DirectoryCamera::Capture(vision::CaptureContext* context) {
+  return Read(Padded("pick", removed_), context);
+}
+
+StatusOr<vision::DepthImage> DirectoryCamera::CaptureContainer(int, const vision::Transform&,
+                                                               const vision::Transform&,
+                                                               vision::CaptureContext* context) {
+  return Read(Padded("container", placements_ - 1), context);
+}
+
+Status RecordingCamera::Write(const std::string& stem, const vision::DepthImage& image,
+                              const vision::CaptureContext& context) {
+  if (!wrote_intrinsics_) {
+    PACKTREE_RETURN_IF_ERROR(
+        vision::WriteIntrinsicsJson(dir_ + "/intrinsics.json", image.intrinsics));
+    PACKTREE_RETURN_IF_ERROR(vision::WriteTransformJson(
+        dir_ + "/tool_from_camera.json", "tool_from_camera", context.tool_from_camera,
+        "the camera's calibration of the recorded session"));
+    wrote_intrinsics_ = true;
+  }
+  PACKTREE_RETURN_IF_ERROR(vision::WriteDepthPng(dir_ + "/" + stem + ".png", image));
+  return vision::WriteTransformJson(dir_ + "/" + stem + ".json", "base_from_tool",
+                                    context.base_from_tool);
+}
+
+StatusOr<vision::DepthImage> RecordingCamera::Capture(vision::CaptureContext* context) {
+  StatusOr<vision::DepthImage> image = inner_.Capture(context);
+  if (image.ok()) PACKTREE_RETURN_IF_ERROR(Write(Padded("pick", removed_), *image, *context));
+  return image;
+}
+
+void RecordingCamera::Removed(const vision::Vec3& grasp) {
+  ++removed_;
+  inner_.Removed(grasp);
+}
+
+void RecordingCamera::Placed(int container, const Box3& placement) {
+  ++placements_;
+  inner_.Placed(container, placement);
+}
+
+StatusOr<vision::DepthImage> RecordingCamera::CaptureContainer(
+    int container, const vision::Transform& base_from_tool,
+    const vision::Transform& base_from_container, vision::CaptureContext* context) {
+  StatusOr<vision::DepthImage> image =
+      inner_.CaptureContainer(container, base_from_tool, base_from_container, context);
+  if (image.ok())
+    PACKTREE_RETURN_IF_ERROR(Write(Padded("container", placements_ - 1), *image, *context));
+  return image;
+}
+
 robot::ContainerFrame SyntheticContainerFrame() {
   robot::ContainerFrame f;
   f.base_from_container.t = {0.30, 0.10, 0.0};
@@ -138,6 +259,50 @@ struct Files {
   }
 };
 
+vision::Transform ToVision(const robot::Transform& t) {
+  vision::Transform v;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) v.r[3 * r + c] = t.r[r][c];
+  v.t = {t.t[0], t.t[1], t.t[2]};
+  return v;
+}
+
+robot::Transform ToRobot(const vision::Transform& v) {
+  robot::Transform t;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) t.r[r][c] = v.r[3 * r + c];
+  t.t = {v.t.x, v.t.y, v.t.z};
+  return t;
+}
+
+// The container check's view pose: the tool pointing down at yaw 0 of the container, the camera
+// (tool_from_camera) height_mm above the centre of the container's floor.
+vision::Transform ViewPose(const robot::CellConfig& c, const robot::ContainerFrame& frame,
+                           const vision::Transform& tool_from_camera, double height_mm) {
+  const vision::Transform bc = ToVision(frame.base_from_container);
+  const vision::Vec3 centre =
+      bc.Apply({c.container_inner_mm[0] / 2000.0, c.container_inner_mm[1] / 2000.0, 0});
+  robot::Transform down;
+  down.r = robot::ToolDownRotation(frame.base_from_container.r, 0);
+  vision::Transform tool = ToVision(down);
+  tool.t = centre + (height_mm / 1000.0) * bc.ApplyLinear({0, 0, 1});
+  // Shift the tool so that the camera, not the tool, is over the centre (at the same height).
+  const vision::Vec3 cam = (tool * tool_from_camera).t;
+  const vision::Vec3 up = bc.ApplyLinear({0, 0, 1});
+  vision::Vec3 d = tool.t - cam;
+  d = d - Dot(d, up) * up;
+  tool.t = tool.t + d;
+  return tool;
+}
+
+// The packing state's heights over the container's cells (x-major, grid units).
+std::vector<int32_t> ExpectedHeights(const Environment& env, int cells_x, int cells_y) {
+  std::vector<int32_t> h(static_cast<size_t>(cells_x) * cells_y);
+  for (int x = 0; x < cells_x; ++x)
+    for (int y = 0; y < cells_y; ++y) h[x * cells_y + y] = env.state().LandingHeight(x, y, 1, 1);
+  return h;
+}
+
 std::string Show(const Box3& b) {
   char text[96];
   std::snprintf(text, sizeof text, "(%d, %d, %d) %dx%dx%d", b.x, b.y, b.z, b.l, b.w, b.h);
@@ -158,6 +323,18 @@ StatusOr<CellSummary> RunCell(Runtime& runtime, Camera& camera, robot::RobotLink
         std::to_string(runtime.setting().orientation_count) +
         " orientations; a top-down two-finger grasp realises only the 2 that keep the item's "
         "height vertical (export a 2-orientation policy for this cell)");
+  vision::ContainerCheckOptions check = options.check;
+  if (options.container_check) {
+    const Size3& bin = runtime.setting().bin;
+    check.grid_mm = config.grid_unit_mm;
+    check.cells_x = bin.l;
+    check.cells_y = bin.w;
+    if (bin.l * config.grid_unit_mm > config.container_inner_mm[0] + 1e-6 ||
+        bin.w * config.grid_unit_mm > config.container_inner_mm[1] + 1e-6)
+      return InvalidArgument("cell: the container check needs the setting's bin (" +
+                             std::to_string(bin.l) + " x " + std::to_string(bin.w) +
+                             " units) inside the cell config's container_inner_mm");
+  }
   Log log;
   PACKTREE_RETURN_IF_ERROR(log.Open(options.log_path));
   CellSummary summary;
@@ -186,6 +363,7 @@ StatusOr<CellSummary> RunCell(Runtime& runtime, Camera& camera, robot::RobotLink
       PACKTREE_RETURN_IF_ERROR(runtime.Observe(**d));
       files.Add(e.item, e.placement);
       camera.Removed(e.grasp);
+      camera.Placed(e.container, e.placement);
       ++summary.boxes_placed;
     } else if (e.event == "set_aside") {
       camera.Removed(e.grasp);
@@ -279,6 +457,12 @@ StatusOr<CellSummary> RunCell(Runtime& runtime, Camera& camera, robot::RobotLink
                    {"orientation", gp->orientation},
                    {"proposal", p.from_proposal}};
     placed.update(measured);
+    vision::Transform view;
+    if (options.container_check) {  // the program ends above the container, for the camera
+      view = ViewPose(config, frame, context.tool_from_camera, options.view_height_mm);
+      plan->motions.push_back({robot::Motion::Kind::kMoveJ, robot::PoseFromTransform(ToRobot(view)),
+                               config.joint_motion, "container view"});
+    }
     if (options.dry_run) {
       if (Status gate = robot::CheckPlan(*plan, config); !gate.ok())
         return stop(robot::Outcome::kRefused, gate.message());
@@ -292,7 +476,25 @@ StatusOr<CellSummary> RunCell(Runtime& runtime, Camera& camera, robot::RobotLink
     PACKTREE_RETURN_IF_ERROR(log.Write(placed));
     files.Add(item, p.box);
     camera.Removed(m.grasp_position_base);
+    camera.Placed(container, p.box);
     ++summary.boxes_placed;
+    if (options.container_check) {
+      vision::CaptureContext at;
+      StatusOr<vision::DepthImage> seen =
+          camera.CaptureContainer(container, view, ToVision(frame.base_from_container), &at);
+      if (!seen.ok()) return seen.status();
+      StatusOr<vision::ContainerCheck> c = vision::CheckContainer(
+          *seen, at, ToVision(frame.base_from_container),
+          ExpectedHeights(runtime.environment(), check.cells_x, check.cells_y), check);
+      if (!c.ok()) return c.status();
+      PACKTREE_RETURN_IF_ERROR(log.Write({{"event", "container_checked"},
+                                          {"container", container},
+                                          {"step", runtime.environment().num_packed()},
+                                          {"ok", c->ok},
+                                          {"differing_cells", c->differing.size()},
+                                          {"unobserved_cells", c->unobserved}}));
+      if (!c->ok) return stop(robot::Outcome::kRefused, c->message);
+    }
     if (options.max_placements > 0 && ++placed_now >= options.max_placements) {
       summary.paused = true;
       PACKTREE_RETURN_IF_ERROR(log.Write({{"event", "paused"}, {"container", container}}));

@@ -503,10 +503,22 @@ StatusOr<ContainerCheck> CheckContainer(const DepthImage& image, const CaptureCo
   const Transform container_from_camera = base_from_container.Inverse() * capture.BaseFromCamera();
   const double g = options.grid_mm * 1e-3, half_inner = 0.5 * options.cell_inner_fraction;
   std::vector<std::vector<double>> heights(static_cast<size_t>(nx) * ny);
+  const double edge_units = options.edge_mm * 1e-3 / in.depth_scale;
+  const auto on_edge = [&](int r, int c, uint16_t d) {
+    if (options.edge_mm <= 0) return false;
+    static constexpr int kDr[4] = {-1, 1, 0, 0}, kDc[4] = {0, 0, -1, 1};
+    for (int k = 0; k < 4; ++k) {
+      const int rr = r + kDr[k], cc = c + kDc[k];
+      if (rr < 0 || cc < 0 || rr >= in.height || cc >= in.width) return true;
+      const uint16_t n = image.at(rr, cc);
+      if (n == 0 || std::abs(static_cast<double>(n) - d) > edge_units) return true;
+    }
+    return false;
+  };
   for (int r = 0; r < in.height; ++r)
     for (int c = 0; c < in.width; ++c) {
       const uint16_t d = image.at(r, c);
-      if (d == 0) continue;
+      if (d == 0 || on_edge(r, c, d)) continue;
       const Vec3 q = container_from_camera.Apply(Deproject(in, c, r, d * in.depth_scale));
       const double fx = q.x / g, fy = q.y / g;
       if (fx < 0 || fy < 0 || fx >= nx || fy >= ny) continue;

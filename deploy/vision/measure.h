@@ -131,7 +131,11 @@ struct ContainerCheckOptions {
   double tolerance_mm = 10;          // half a grid unit by default
   double cell_inner_fraction = 0.6;  // use points in the central part of each cell only
   int min_points = 5;                // fewer points: the cell is unobserved
-  double floor_offset_mm = 0;        // measured height of the empty floor (container frame z)
+  // A pixel counts only if its 4 neighbours' depths are within edge_mm of its own (0: all count):
+  // flying pixels and the sides of boxes, seen obliquely, are not a top surface. Without it a
+  // cell half hidden behind a taller box reads the flying pixels of that box's edge.
+  double edge_mm = 4;
+  double floor_offset_mm = 0;  // measured height of the empty floor (container frame z)
 };
 struct ContainerCheck {
   std::vector<double> measured_mm;  // (cells_x * cells_y) x-major (index x * cells_y + y); NaN

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # `packtree cell` from the command line: a bundle of models/pct-s1.h5 packs a synthetic pick area
 # through the in-process fake controller; its placements equal `packtree eval --dump` on the
-# measured items; a paused run resumes from its log to the same end; bad inputs fail with one line.
+# measured items; a paused run resumes from its log to the same end; a session recorded with the
+# container check (--record, --container-check) plays back from its folder (--camera DIR) to the
+# same log; a moved box stops the run; bad inputs fail with one line.
 #   cell_cli_test.sh PACKTREE SOURCE_DIR
 set -u
 # shellcheck source=../../cli/expect.sh
@@ -21,8 +23,29 @@ check "resumed" "$bin" cell --bundle "$tmp/b.h5" --robot fake --containers 2 --b
 check "resumed placements == one run's" cmp "$tmp/a.csv" "$tmp/b.csv"
 check "dry run" "$bin" cell --bundle "$tmp/b.h5" --dry-run --boxes 10 --log "$tmp/d.jsonl"
 
-expect_fail "only the synthetic camera" cell --bundle "$tmp/b.h5" --camera /no/such/dir \
-  --dry-run --log "$tmp/x.jsonl"
+# Recorded with the container check, then played back from the folder.
+check "recorded" "$bin" cell --bundle "$tmp/b.h5" --robot fake --boxes 20 --container-check 10 \
+  --record "$tmp/rec" --log "$tmp/r.jsonl" --placements "$tmp/r.csv"
+check "played back" "$bin" cell --bundle "$tmp/b.h5" --robot fake --camera "$tmp/rec" \
+  --container-check 10 --log "$tmp/p.jsonl" --placements "$tmp/p.csv"
+check "played-back placements == recorded" cmp "$tmp/r.csv" "$tmp/p.csv"
+check "played-back log == recorded (but the start line)" \
+  cmp <(grep -v '"start"' "$tmp/r.jsonl") <(grep -v '"start"' "$tmp/p.jsonl")
+# A box that lands 15 mm off: exit 3 and the differing cells.
+"$bin" cell --bundle "$tmp/b.h5" --dry-run --boxes 20 --container-check 10 --nudge 4,15,0 \
+  --log "$tmp/n.jsonl" > "$tmp/n.out" 2>&1
+rc=$?
+check "a moved box stops the run (exit 3)" test "$rc" -eq 3
+check "the stop names the cells" grep -q "container check: [0-9]* of 100 cells differ" "$tmp/n.out"
+
+expect_fail "not 'synthetic', 'realsense' or a folder of captures" cell --bundle "$tmp/b.h5" \
+  --camera /no/such/dir --dry-run --log "$tmp/x.jsonl"
+expect_fail "no RealSense back end" cell --bundle "$tmp/b.h5" --camera realsense --dry-run \
+  --log "$tmp/x.jsonl"
+expect_fail "intrinsics.json" cell --bundle "$tmp/b.h5" --camera "$tmp" --tool-from-camera \
+  "$tmp/rec/tool_from_camera.json" --dry-run --log "$tmp/x.jsonl"
+expect_fail "only the synthetic camera moves boxes" cell --bundle "$tmp/b.h5" --camera "$tmp/rec" \
+  --nudge 1,2,3 --dry-run --log "$tmp/x.jsonl"
 expect_fail "no/such.h5" cell --bundle /no/such.h5 --dry-run --log "$tmp/x.jsonl"
 expect_fail "cannot open the cell log" cell --bundle "$tmp/b.h5" --dry-run --resume \
   --log "$tmp/none.jsonl"

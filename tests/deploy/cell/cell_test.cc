@@ -8,6 +8,7 @@
 #include "deploy/cell/cell.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -189,6 +190,87 @@ TEST(Cell, RefusesASixOrientationBundleAndADryRunPlansWithoutARobot) {
   // Without a robot and without the dry run: refused.
   o.dry_run = false;
   EXPECT_FALSE(RunCell(**rt1, camera, nullptr, h.config, SyntheticContainerFrame(), o).ok());
+}
+
+// The container check: a box that lands 15 mm off stops the run at that placement with the cells
+// that differ; after the operator puts it right, a resume goes on and ends where a run without the
+// fault ends. A recorded session played back from its folder sees the same images and decides the
+// same (DirectoryCamera, RecordingCamera).
+TEST(Cell, ContainerCheckStopsAtAMovedBoxAndARecordedSessionPlaysBack) {
+  Harness h;
+  h.options.containers = 1;
+  h.options.dry_run = true;
+  h.options.container_check = true;
+  h.options.check.tolerance_mm = 10;
+  const std::string record = h.dir + "_rec";
+  ASSERT_EQ(::mkdir(record.c_str(), 0755), 0);
+  const auto run = [&](Camera& camera, const std::vector<CellEvent>& resume) {
+    auto rt = Runtime::Open(h.bundle);
+    EXPECT_TRUE(rt.ok()) << rt.status().message();
+    auto s = RunCell(**rt, camera, nullptr, h.config, SyntheticContainerFrame(), h.options, resume);
+    EXPECT_TRUE(s.ok()) << s.status().message();
+    return s.ok() ? *s : CellSummary{};
+  };
+  const auto placements = [&] { return ReadPlacementsCsv(h.options.placements_path)->placements; };
+
+  // Without a fault, recorded: every check passes.
+  SyntheticCamera clean(h.items, {});
+  RecordingCamera recorder(clean, record);
+  const CellSummary ref = run(recorder, {});
+  EXPECT_TRUE(ref.all_full) << ref.stop_reason;
+  const auto ref_placements = placements();
+  auto ref_events = ReadCellLog(h.options.log_path);
+  ASSERT_TRUE(ref_events.ok());
+  int checks = 0;
+  for (const CellEvent& e : *ref_events) checks += e.event == "container_checked";
+  EXPECT_EQ(checks, ref.boxes_placed);
+
+  // The 7th box lands 15 mm off along x.
+  std::remove(h.options.log_path.c_str());
+  SyntheticPickOptions nudged;
+  nudged.nudge_placement = 6;
+  nudged.nudge_mm[0] = 15;
+  SyntheticCamera faulty(h.items, nudged);
+  const CellSummary stopped = run(faulty, {});
+  EXPECT_TRUE(stopped.stopped());
+  EXPECT_EQ(stopped.boxes_placed, 7);
+  EXPECT_NE(stopped.stop_reason.find("container check: "), std::string::npos)
+      << stopped.stop_reason;
+  EXPECT_NE(stopped.stop_reason.find("differ beyond 10 mm"), std::string::npos);
+  // Put right: a resume with a camera that sees the box where it belongs.
+  auto events = ReadCellLog(h.options.log_path);
+  ASSERT_TRUE(events.ok());
+  SyntheticCamera fixed(h.items, {});
+  const CellSummary resumed = run(fixed, *events);
+  EXPECT_FALSE(resumed.stopped()) << resumed.stop_reason;
+  EXPECT_EQ(resumed.boxes_placed, ref.boxes_placed);
+  EXPECT_EQ(placements(), ref_placements);
+
+  // The recorded folder played back: the same decisions and the same check results.
+  std::remove(h.options.log_path.c_str());
+  auto tool_from_camera =
+      vision::ReadTransformJson(record + "/tool_from_camera.json", "tool_from_camera");
+  ASSERT_TRUE(tool_from_camera.ok()) << tool_from_camera.status().message();
+  auto folder = DirectoryCamera::Open(record, *tool_from_camera);
+  ASSERT_TRUE(folder.ok()) << folder.status().message();
+  const CellSummary played = run(**folder, {});
+  EXPECT_TRUE(played.all_full) << played.stop_reason;
+  EXPECT_EQ(placements(), ref_placements);
+  auto played_events = ReadCellLog(h.options.log_path);
+  ASSERT_TRUE(played_events.ok());
+  ASSERT_EQ(played_events->size(), ref_events->size());
+
+  // A capture missing from the folder is an error naming the file.
+  ASSERT_EQ(std::remove((record + "/pick_0003.png").c_str()), 0);
+  std::remove(h.options.log_path.c_str());
+  auto folder2 = DirectoryCamera::Open(record, *tool_from_camera);
+  ASSERT_TRUE(folder2.ok());
+  auto rt = Runtime::Open(h.bundle);
+  ASSERT_TRUE(rt.ok());
+  auto missing = RunCell(**rt, **folder2, nullptr, h.config, SyntheticContainerFrame(), h.options);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("pick_0003.png"), std::string::npos)
+      << missing.status().message();
 }
 
 }  // namespace
