@@ -38,6 +38,8 @@ void AddPhysicsCommand(CLI::App& app, std::function<int()>& run);
 // `packtree measure-accuracy` (tools/vision_command.cc; fails with a message without
 // deploy/vision).
 void AddMeasureAccuracyCommand(CLI::App&, std::function<int()>&);
+// `packtree calibrate hand-eye` and `hand-eye-demo` (under the robot's `calibrate` if it exists).
+void AddHandEyeCommands(CLI::App&, std::function<int()>&);
 // `packtree fake-robot` and `packtree calibrate` (tools/robot_command.cc; built with
 // deploy/robot, PACKTREE_HAVE_DEPLOY_ROBOT).
 void AddRobotCommands(CLI::App& app, std::function<int()>& run);

@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
 #ifdef PACKTREE_HAVE_DEPLOY_ROBOT
   packtree::cli::AddRobotCommands(app, run);
 #endif
+  packtree::cli::AddHandEyeCommands(app, run);
 #ifdef PACKTREE_HAVE_DEPLOY_RUNTIME
   packtree::cli::AddExportCommand(app, run);
 #endif

@@ -1,5 +1,7 @@
 // `packtree measure-accuracy`: the box measurement's accuracy on random synthetic depth scenes
-// (deploy/vision/accuracy.h, docs/deploy_vision.md).
+// (deploy/vision/accuracy.h, docs/deploy_vision.md); `packtree calibrate hand-eye` (the
+// camera-to-tool transform from board captures) and `packtree calibrate hand-eye-demo`
+// (synthetic board captures with a known answer).
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -9,7 +11,11 @@
 #include "tools/cli_common.h"
 #include "tools/commands.h"
 #ifdef PACKTREE_HAVE_VISION
+#include <sys/stat.h>
+
 #include "deploy/vision/accuracy.h"
+#include "deploy/vision/handeye.h"
+#include "deploy/vision/synthetic.h"
 #endif
 
 namespace packtree::cli {
@@ -121,7 +127,105 @@ int RunMeasureAccuracy(const MeasureAccuracyOptions&) {
 }
 #endif
 
+struct HandEyeOptions {
+  std::string captures, intrinsics, out;
+  int cols = 9, rows = 6;
+  double square_mm = 25;
+};
+
+#ifdef PACKTREE_HAVE_VISION
+StatusOr<deploy::vision::ChessboardSpec> BoardOf(const HandEyeOptions& o) {
+  if (o.cols < 2 || o.rows < 2 || o.cols == o.rows)
+    return InvalidArgument(
+        "--cols/--rows: at least 2 inner corners each, and not equal (a square "
+        "board has no unique corner order)");
+  if (!(o.square_mm > 0)) return InvalidArgument("--square-mm must be > 0");
+  return deploy::vision::ChessboardSpec{o.cols, o.rows, o.square_mm / 1000.0};
+}
+
+int RunHandEye(const HandEyeOptions& o) {
+  using namespace packtree::deploy::vision;
+  StatusOr<ChessboardSpec> board = BoardOf(o);
+  if (!board.ok()) return Fail(board.status());
+  StatusOr<Intrinsics> in = ReadIntrinsicsJson(o.intrinsics);
+  if (!in.ok()) return Fail(in.status());
+  StatusOr<std::vector<HandEyeSample>> samples = ReadHandEyeCaptures(o.captures);
+  if (!samples.ok()) return Fail(samples.status());
+  StatusOr<HandEyeResult> r = CalibrateHandEye(*samples, *in, *board);
+  if (!r.ok()) return Fail(Status(r.status().code(), o.captures + ": " + r.status().message()));
+  Status st = WriteHandEyeResult(o.out, *r);
+  if (!st.ok()) return Fail(st);
+  const Transform& t = r->tool_from_camera;
+  std::printf(
+      "hand-eye: %d of %zu images used; reprojection %.3f px RMS; board spread %.2f mm; camera at "
+      "(%.1f, %.1f, %.1f) mm on the tool; wrote %s\n",
+      r->images_used, samples->size(), r->reprojection_rms_px, r->board_spread_mm, t.t.x * 1e3,
+      t.t.y * 1e3, t.t.z * 1e3, o.out.c_str());
+  for (int k : r->skipped) std::printf("  skipped board_%04d.png: no board found\n", k);
+  return 0;
+}
+
+int RunHandEyeDemo(const HandEyeOptions& o) {
+  using namespace packtree::deploy::vision;
+  StatusOr<ChessboardSpec> board = BoardOf(o);
+  if (!board.ok()) return Fail(board.status());
+  struct stat st;
+  if (::stat(o.out.c_str(), &st) != 0 && ::mkdir(o.out.c_str(), 0755) != 0)
+    return Fail(IoError("--out " + o.out + ": cannot create the folder"));
+  const Intrinsics in = D435Intrinsics(640, 480);
+  const Transform truth = ExampleToolFromCamera();
+  Status w = WriteHandEyeCaptures(
+      o.out, SyntheticHandEyeCaptures(in, *board, truth, ExampleBaseFromBoard()));
+  if (w.ok()) w = WriteIntrinsicsJson(o.out + "/intrinsics.json", in);
+  if (w.ok())
+    w = WriteTransformJson(o.out + "/tool_from_camera_truth.json", "tool_from_camera", truth,
+                           "the transform the synthetic captures were rendered with");
+  if (!w.ok()) return Fail(w);
+  std::printf(
+      "hand-eye-demo: 8 board captures, intrinsics.json and tool_from_camera_truth.json in %s\n",
+      o.out.c_str());
+  return 0;
+}
+#else
+int RunHandEye(const HandEyeOptions&) {
+  return Fail(FailedPrecondition(
+      "calibrate hand-eye: this packtree was built without deploy/vision (OpenCV)"));
+}
+int RunHandEyeDemo(const HandEyeOptions& o) { return RunHandEye(o); }
+#endif
+
 }  // namespace
+
+void AddHandEyeCommands(CLI::App& app, std::function<int()>& run) {
+  CLI::App* calibrate = nullptr;
+  try {
+    calibrate = app.get_subcommand("calibrate");
+  } catch (const CLI::OptionNotFound&) {
+    calibrate = app.add_subcommand("calibrate", "Write the robot cell's calibration files");
+    calibrate->require_subcommand(1);
+  }
+  auto o = std::make_shared<HandEyeOptions>();
+  const auto board_options = [o](CLI::App* cmd) {
+    cmd->add_option("--cols", o->cols, "Inner corners along a row of the board")
+        ->capture_default_str();
+    cmd->add_option("--rows", o->rows, "Inner corners along a column")->capture_default_str();
+    cmd->add_option("--square-mm", o->square_mm, "Side of a square (mm)")->capture_default_str();
+  };
+  auto* he = calibrate->add_subcommand(
+      "hand-eye", "The camera-to-tool transform from board captures (OpenCV's hand-eye, Tsai)");
+  he->add_option("--captures", o->captures, "Folder of board_<k>.png and board_<k>.json")
+      ->required();
+  he->add_option("--intrinsics", o->intrinsics, "The camera's intrinsics JSON")->required();
+  he->add_option("--out", o->out, "tool_from_camera JSON to write (what `packtree cell` reads)")
+      ->required();
+  board_options(he);
+  he->callback([o, &run] { run = [o] { return RunHandEye(*o); }; });
+  auto* demo = calibrate->add_subcommand(
+      "hand-eye-demo", "Write synthetic board captures with a known camera-to-tool transform");
+  demo->add_option("--out", o->out, "Folder to write")->required();
+  board_options(demo);
+  demo->callback([o, &run] { run = [o] { return RunHandEyeDemo(*o); }; });
+}
 
 void AddMeasureAccuracyCommand(CLI::App& app, std::function<int()>& run) {
   auto* cmd = app.add_subcommand(

@@ -235,12 +235,37 @@ StatusOr<DepthImage> ReadDepthPng(const std::string& path, const Intrinsics& in)
   return out;
 }
 
-Status WriteDepthPng(const std::string& path, const DepthImage& image) {
-  const Intrinsics& in = image.intrinsics;
-  cv::Mat m(in.height, in.width, CV_16UC1, const_cast<uint16_t*>(image.depth.data()));
+namespace {
+// `m` as a PNG file, written atomically.
+Status WritePng(const std::string& path, const cv::Mat& m) {
   std::vector<uint8_t> bytes;
   if (!cv::imencode(".png", m, bytes)) return IoError(path + ": PNG encoding failed");
   return WriteFileAtomically(path, std::string(bytes.begin(), bytes.end()));
+}
+}  // namespace
+
+Status WriteDepthPng(const std::string& path, const DepthImage& image) {
+  const Intrinsics& in = image.intrinsics;
+  return WritePng(
+      path, cv::Mat(in.height, in.width, CV_16UC1, const_cast<uint16_t*>(image.depth.data())));
+}
+
+StatusOr<GrayImage> ReadGrayPng(const std::string& path) {
+  cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  if (m.empty()) return IoError(path + ": cannot read the image");
+  GrayImage out{m.cols, m.rows, {}};
+  out.pixels.resize(static_cast<size_t>(m.cols) * m.rows);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      out.pixels[static_cast<size_t>(r) * m.cols + c] = m.at<uint8_t>(r, c);
+  return out;
+}
+
+Status WriteGrayPng(const std::string& path, const GrayImage& image) {
+  if (image.pixels.size() != static_cast<size_t>(image.width) * image.height || image.width <= 0)
+    return InvalidArgument(path + ": the gray image's size does not match its pixels");
+  return WritePng(
+      path, cv::Mat(image.height, image.width, CV_8UC1, const_cast<uint8_t*>(image.pixels.data())));
 }
 
 }  // namespace packtree::deploy::vision

@@ -105,5 +105,8 @@ Status WriteTransformJson(const std::string& path, const std::string& field, con
 // 16-bit PNG depth images (the DIR camera and the demos), the intrinsics kept elsewhere.
 StatusOr<DepthImage> ReadDepthPng(const std::string& path, const Intrinsics& in);
 Status WriteDepthPng(const std::string& path, const DepthImage& image);
+// 8-bit gray PNG images (the hand-eye board captures); a colour image is converted to gray.
+StatusOr<GrayImage> ReadGrayPng(const std::string& path);
+Status WriteGrayPng(const std::string& path, const GrayImage& image);
 
 }  // namespace packtree::deploy::vision

@@ -142,4 +142,46 @@ Status WriteHandEyeResult(const std::string& path, const HandEyeResult& result) 
   return WriteTransformJson(path, "tool_from_camera", result.tool_from_camera, notes);
 }
 
+namespace {
+std::string CaptureStem(const std::string& dir, size_t k) {
+  char name[32];
+  std::snprintf(name, sizeof name, "/board_%04zu", k);
+  return dir + name;
+}
+bool Exists(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f) std::fclose(f);
+  return f != nullptr;
+}
+}  // namespace
+
+StatusOr<std::vector<HandEyeSample>> ReadHandEyeCaptures(const std::string& dir) {
+  std::vector<HandEyeSample> samples;
+  for (size_t k = 0;; ++k) {
+    const std::string stem = CaptureStem(dir, k);
+    if (!Exists(stem + ".png")) break;
+    HandEyeSample s;
+    StatusOr<GrayImage> image = ReadGrayPng(stem + ".png");
+    if (!image.ok()) return image.status();
+    StatusOr<Transform> pose = ReadTransformJson(stem + ".json", "base_from_tool");
+    if (!pose.ok()) return pose.status();
+    s.image = std::move(*image);
+    s.base_from_tool = *pose;
+    samples.push_back(std::move(s));
+  }
+  if (samples.empty())
+    return NotFound(dir + ": no board captures (board_0000.png, board_0000.json, ...)");
+  return samples;
+}
+
+Status WriteHandEyeCaptures(const std::string& dir, const std::vector<HandEyeSample>& samples) {
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const std::string stem = CaptureStem(dir, k);
+    PACKTREE_RETURN_IF_ERROR(WriteGrayPng(stem + ".png", samples[k].image));
+    PACKTREE_RETURN_IF_ERROR(
+        WriteTransformJson(stem + ".json", "base_from_tool", samples[k].base_from_tool));
+  }
+  return Status::Ok();
+}
+
 }  // namespace packtree::deploy::vision

@@ -51,4 +51,10 @@ StatusOr<HandEyeResult> CalibrateHandEye(const std::vector<HandEyeSample>& sampl
 // Writes {"tool_from_camera": 4x4, "notes": "..."} (camera.h's transform file).
 Status WriteHandEyeResult(const std::string& path, const HandEyeResult& result);
 
+// A folder of board captures (`packtree calibrate hand-eye`): board_<k>.png (8-bit gray, or
+// colour converted to gray) and board_<k>.json ({"base_from_tool": 4x4, metres}) for k = 0, 1,
+// ... zero-padded to 4 digits, up to the first missing image. Errors name the file.
+StatusOr<std::vector<HandEyeSample>> ReadHandEyeCaptures(const std::string& dir);
+Status WriteHandEyeCaptures(const std::string& dir, const std::vector<HandEyeSample>& samples);
+
 }  // namespace packtree::deploy::vision

@@ -135,6 +135,45 @@ GrayImage RenderChessboard(const Intrinsics& in, const Transform& camera_from_bo
   return out;
 }
 
+Transform LookAt(Vec3 eye, Vec3 target, double roll_deg) {
+  const Vec3 z = Normalized(target - eye);
+  const Vec3 x0 = Normalized(Cross({0, -1, 0}, z));  // the image's x roughly along base x
+  const Vec3 y0 = Cross(z, x0);
+  const double a = roll_deg * M_PI / 180;
+  const Vec3 x = std::cos(a) * x0 + std::sin(a) * y0, y = Cross(z, x);
+  Transform t;
+  t.r = {x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z};
+  t.t = eye;
+  return t;
+}
+
+Transform ExampleBaseFromBoard() {
+  return Transform::FromAxisAngle({1, 0, 0}, 180, {0.35, 0.1, 0.0});
+}
+
+std::vector<HandEyeSample> SyntheticHandEyeCaptures(const Intrinsics& in,
+                                                    const ChessboardSpec& board,
+                                                    const Transform& tool_from_camera,
+                                                    const Transform& base_from_board) {
+  // The centre of the inner corners.
+  const Vec3 centre = base_from_board.Apply(
+      {(board.cols - 1) * board.square_m / 2, (board.rows - 1) * board.square_m / 2, 0});
+  // Camera offsets from the board's centre (m) and rolls (degrees).
+  static constexpr double kPoses[8][4] = {{0.00, 0.00, 0.40, 0},    {0.10, 0.00, 0.38, 20},
+                                          {-0.10, 0.02, 0.42, -15}, {0.00, 0.12, 0.40, 35},
+                                          {0.02, -0.12, 0.36, -30}, {0.08, 0.08, 0.45, 10},
+                                          {-0.08, -0.08, 0.40, 50}, {0.12, -0.05, 0.42, -45}};
+  std::vector<HandEyeSample> samples;
+  for (const auto& p : kPoses) {
+    const Transform base_from_camera = LookAt(centre + Vec3{p[0], p[1], p[2]}, centre, p[3]);
+    HandEyeSample s;
+    s.base_from_tool = base_from_camera * tool_from_camera.Inverse();
+    s.image = RenderChessboard(in, base_from_camera.Inverse() * base_from_board, board);
+    samples.push_back(std::move(s));
+  }
+  return samples;
+}
+
 Transform ExampleToolFromCamera() {
   // A slight mounting rotation (1.5 degrees about an oblique axis) so the tests do not rely on
   // an axis-aligned mount.

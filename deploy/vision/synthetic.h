@@ -53,6 +53,21 @@ DepthImage RenderDepth(const Intrinsics& in, const Transform& base_from_camera,
 GrayImage RenderChessboard(const Intrinsics& in, const Transform& camera_from_board,
                            const ChessboardSpec& board, int supersample = 4);
 
+// A camera at `eye` (base frame) looking at `target`, rolled by `roll_deg` about its optical
+// axis (roll 0: the image's x roughly along the base's x).
+Transform LookAt(Vec3 eye, Vec3 target, double roll_deg);
+
+// The board captures an integrator would take for the hand-eye calibration, rendered: a board
+// lying on the table at base_from_board (z into the board, pointing down), eight arm poses around
+// it (0.36-0.45 m above it, tilted about two axes, rolled from -45 to 50 degrees), each image
+// seen by a camera at tool_from_camera on the tool.
+std::vector<HandEyeSample> SyntheticHandEyeCaptures(const Intrinsics& in,
+                                                    const ChessboardSpec& board,
+                                                    const Transform& tool_from_camera,
+                                                    const Transform& base_from_board);
+// The board of SyntheticHandEyeCaptures' demo: on the table at (0.35, 0.10) m, facing up.
+Transform ExampleBaseFromBoard();
+
 // A typical wrist mount: the optical axis along the tool's z, the camera 60 mm off the flange
 // axis (tool -y) and 40 mm forward (tool z).
 Transform ExampleToolFromCamera();

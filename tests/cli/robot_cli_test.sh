@@ -21,6 +21,20 @@ sed 's/"wall_clearance_mm": 3.0/"wall_clearance_mm": -1/' "$tmp/cell.json" >"$tm
 expect_fail "bad_cell.json: field 'wall_clearance_mm' must be >= 0" calibrate cell --check "$tmp/bad_cell.json"
 expect_fail "--fault: 'bogus'" fake-robot --fault bogus --secondary-port 0 --dashboard-port 0 --rtde-port 0
 check "fake-robot runs and stops" "$bin" fake-robot --secondary-port 0 --dashboard-port 0 --rtde-port 0 --seconds 0.2
+# Hand-eye: synthetic board captures with a known answer, calibrated from the folder.
+check "calibrate hand-eye-demo" "$bin" calibrate hand-eye-demo --out "$tmp/he"
+check "calibrate hand-eye" "$bin" calibrate hand-eye --captures "$tmp/he" \
+  --intrinsics "$tmp/he/intrinsics.json" --out "$tmp/tool_from_camera.json"
+check "hand-eye within 2 mm and 0.005 of the truth" /usr/bin/python3 -c '
+import json, sys
+a = json.load(open(sys.argv[1]))["tool_from_camera"]
+b = json.load(open(sys.argv[2]))["tool_from_camera"]
+rot = max(abs(a[i][j] - b[i][j]) for i in range(3) for j in range(3))
+pos = max(abs(a[i][3] - b[i][3]) for i in range(3))
+sys.exit(0 if rot < 0.005 and pos < 0.002 else 1)' "$tmp/tool_from_camera.json" "$tmp/he/tool_from_camera_truth.json"
+expect_fail "no board captures" calibrate hand-eye --captures "$tmp" \
+  --intrinsics "$tmp/he/intrinsics.json" --out "$tmp/never.json"
+expect_fail "not equal" calibrate hand-eye-demo --out "$tmp/never_dir" --cols 6 --rows 6
 if [ -e "$tmp/never.json" ] || ls "$tmp" | grep -q '\.tmp'; then
   fail=$((fail + 1)); echo "FAIL: a failed command left a file behind"
 else

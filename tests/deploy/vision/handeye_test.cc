@@ -5,6 +5,7 @@
 #include "deploy/vision/handeye.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -14,22 +15,9 @@
 namespace packtree::deploy::vision {
 namespace {
 
-// A camera at `eye` looking at `target`, rolled by `roll_deg` about its optical axis.
-Transform LookAt(Vec3 eye, Vec3 target, double roll_deg) {
-  const Vec3 z = Normalized(target - eye);
-  const Vec3 x0 = Normalized(Cross({0, -1, 0}, z));  // the image's x roughly along base x
-  const Vec3 y0 = Cross(z, x0);
-  const double a = roll_deg * M_PI / 180;
-  const Vec3 x = std::cos(a) * x0 + std::sin(a) * y0, y = Cross(z, x);
-  Transform t;
-  t.r = {x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z};
-  t.t = eye;
-  return t;
-}
-
 const ChessboardSpec kBoard{9, 6, 0.025};
 // The board lies on the table, its z axis (into the board) pointing down.
-const Transform kBaseFromBoard = Transform::FromAxisAngle({1, 0, 0}, 180, {0.35, 0.1, 0.0});
+const Transform kBaseFromBoard = ExampleBaseFromBoard();
 
 TEST(DetectBoardPose, RecoversTheBoardPoseAndTheCornerOrder) {
   const Intrinsics in = D435Intrinsics(640, 480);
@@ -54,20 +42,9 @@ TEST(DetectBoardPose, RecoversTheBoardPoseAndTheCornerOrder) {
 TEST(CalibrateHandEye, RecoversAKnownCameraToToolTransform) {
   const Intrinsics in = D435Intrinsics(640, 480);
   const Transform truth = ExampleToolFromCamera();
-  const Vec3 centre = kBaseFromBoard.Apply({0.1, 0.0625, 0});
   // Eight arm poses around the board: different heights, tilts about two axes, rolls.
-  const double poses[8][5] = {{0.00, 0.00, 0.40, 0},    {0.10, 0.00, 0.38, 20},
-                              {-0.10, 0.02, 0.42, -15}, {0.00, 0.12, 0.40, 35},
-                              {0.02, -0.12, 0.36, -30}, {0.08, 0.08, 0.45, 10},
-                              {-0.08, -0.08, 0.40, 50}, {0.12, -0.05, 0.42, -45}};
-  std::vector<HandEyeSample> samples;
-  for (const auto& p : poses) {
-    const Transform base_from_camera = LookAt(centre + Vec3{p[0], p[1], p[2]}, centre, p[3]);
-    HandEyeSample s;
-    s.base_from_tool = base_from_camera * truth.Inverse();
-    s.image = RenderChessboard(in, base_from_camera.Inverse() * kBaseFromBoard, kBoard);
-    samples.push_back(std::move(s));
-  }
+  std::vector<HandEyeSample> samples = SyntheticHandEyeCaptures(in, kBoard, truth, kBaseFromBoard);
+  ASSERT_EQ(samples.size(), 8u);
   // One image without the board is skipped, not fatal.
   samples.push_back(
       {GrayImage{640, 480, std::vector<uint8_t>(640 * 480, 128)}, Transform::Identity()});
@@ -85,6 +62,23 @@ TEST(CalibrateHandEye, RecoversAKnownCameraToToolTransform) {
   ASSERT_TRUE(back.ok()) << back.status().message();
   EXPECT_LT(MaxAbsDifference(*back, r->tool_from_camera), 1e-12);
   std::remove(path.c_str());
+  // The captures through a folder (what `packtree calibrate hand-eye` reads): the same result.
+  const std::string dir = ::testing::TempDir() + "handeye_dir_" + std::to_string(::getpid());
+  ASSERT_EQ(::mkdir(dir.c_str(), 0755), 0);
+  samples.pop_back();  // the blank image
+  ASSERT_TRUE(WriteHandEyeCaptures(dir, samples).ok());
+  StatusOr<std::vector<HandEyeSample>> read = ReadHandEyeCaptures(dir);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ASSERT_EQ(read->size(), samples.size());
+  StatusOr<HandEyeResult> from_dir = CalibrateHandEye(*read, in, kBoard);
+  ASSERT_TRUE(from_dir.ok()) << from_dir.status().message();
+  EXPECT_LT(MaxAbsDifference(from_dir->tool_from_camera, r->tool_from_camera), 1e-9);
+  // A pose file missing: the error names it.
+  ASSERT_EQ(std::remove((dir + "/board_0002.json").c_str()), 0);
+  StatusOr<std::vector<HandEyeSample>> broken = ReadHandEyeCaptures(dir);
+  ASSERT_FALSE(broken.ok());
+  EXPECT_NE(broken.status().message().find("board_0002.json"), std::string::npos);
+  EXPECT_FALSE(ReadHandEyeCaptures(dir + "/none").ok());
   // Too few images is an error that says how many were usable.
   samples.resize(2);
   StatusOr<HandEyeResult> few = CalibrateHandEye(samples, in, kBoard);
