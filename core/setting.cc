@@ -121,6 +121,11 @@ Status Setting::Validate() const {
   }
   if (capacity.max_support_edges <= 0) return bad("capacity.max_support_edges", "must be positive");
   if (fc_stride <= 0) return bad("fc_stride", "must be positive");
+  if (gripper.fingers < 0) return bad("gripper.fingers", "must be >= 0");
+  if (gripper.finger_width < 1) return bad("gripper.finger_width", "must be >= 1");
+  if (gripper.grip_depth < 0) return bad("gripper.grip_depth", "must be >= 0");
+  if (gripper.on() && orientation_count > 2)
+    return bad("gripper.fingers", "a top-down two-finger grasp realises at most 2 orientations");
   return Status::Ok();
 }
 
@@ -137,6 +142,9 @@ std::string Setting::Definition() const {
   if (items.density_kind == DensityKind::kUniform01) os << ", density U(0,1]";
   if (scheme == CandidateScheme::kFc && fc_range == FcRange::kReference)
     os << " (reference fc range)";
+  if (gripper.on())
+    os << ", gripper fingers " << gripper.fingers << " width " << gripper.finger_width << " depth "
+       << gripper.grip_depth << (gripper.walls ? " walls" : "");
   return os.str();
 }
 
@@ -212,6 +220,11 @@ std::vector<Setting> AllPresets() {
   all.push_back(SeedTable1("seed-e2", 6, StabilityRule::kNone));
   all.push_back(SeedContinuous("seed-c1", 2));
   all.push_back(SeedContinuous("seed-c2", 6));
+  // The robot cell's setting: pct-s1 with room for a two-finger gripper beside every box (the
+  // default cell config: 20 mm units, 8 mm fingers, 5 mm release gap; docs/deploy.md).
+  Setting cell = Discrete10("cell-s1", 2, StabilityRule::kPctMassflow);
+  cell.gripper.fingers = 1;
+  all.push_back(cell);
   return all;
 }
 
@@ -331,6 +344,16 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
       s.fc_range = FcRange::kReference;
     else
       return InvalidArgument("override 'fc_range': expected full or reference, found '" + v + "'");
+  } else if (key == "gripper.fingers") {
+    PACKTREE_RETURN_IF_ERROR(set_int(s.gripper.fingers, 0));
+  } else if (key == "gripper.finger_width") {
+    PACKTREE_RETURN_IF_ERROR(set_int(s.gripper.finger_width, 1));
+  } else if (key == "gripper.grip_depth") {
+    PACKTREE_RETURN_IF_ERROR(set_int(s.gripper.grip_depth, 0));
+  } else if (key == "gripper.walls") {
+    if (v != "0" && v != "1")
+      return InvalidArgument("override 'gripper.walls': expected 0 or 1, found '" + v + "'");
+    s.gripper.walls = v == "1";
   } else {
     return InvalidArgument("override: unknown key '" + key +
                            "' (known: scheme, stability, orientations, bin, items.kind, "
@@ -340,7 +363,8 @@ Status ApplyOverride(Setting& s, const std::string& kv) {
                            "capacity.max_proposals, capacity.max_anchors, capacity.max_supporters, "
                            "capacity.max_support_edges, "
                            "reward.alpha, "
-                           "reward.beta, fc_stride, fc_range)");
+                           "reward.beta, fc_stride, fc_range, gripper.fingers, "
+                           "gripper.finger_width, gripper.grip_depth, gripper.walls)");
   }
   return Status::Ok();  // cross-field checks: Setting::Validate once all overrides are applied
 }

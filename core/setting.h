@@ -56,6 +56,20 @@ struct ItemSourceSpec {
   std::string file;               // kFile: path of a sequence CSV
 };
 
+// A two-finger gripper placing top-down (the robot cell, docs/deploy.md): a placement is
+// admissible only if along x or along y the fingers have room on both sides of the box at the
+// release: a strip `fingers` units wide beside each side, `finger_width` units across (centred on
+// the box), whose tops are at least `grip_depth` units below the box's top (the fingers hold the
+// box that far down; in the cell, grasp depth less release height plus clearance, rounded up to
+// units), and inside the bin if `walls`. fingers = 0: off.
+struct GripperRule {
+  int32_t fingers = 0;
+  int32_t finger_width = 1;
+  int32_t grip_depth = 1;
+  bool walls = false;
+  bool on() const { return fingers > 0; }
+};
+
 struct Capacities {
   int32_t max_items = 128;       // placed boxes per episode
   int32_t max_ems = 256;         // empty maximal spaces kept per episode
@@ -87,6 +101,7 @@ struct Setting {
   RewardWeights reward;
   int32_t fc_stride = 1;  // FC scheme: grid step in bin units
   FcRange fc_range = FcRange::kFull;
+  GripperRule gripper;
 
   int64_t BinVolume() const { return bin.Volume(); }
   // Smallest side any item of this setting can have (EMS smaller than this are dropped).

@@ -386,7 +386,47 @@ Status StabilityAccess::CommitSupport(PackingState& s, int32_t index, Workspace&
   return Status::Ok();
 }
 
+namespace {
+
+// Setting::gripper: room for the fingers on both sides of `b` along x or along y. `landing` is
+// the state's LandingHeight or LandingHeightReference (the highest top under a footprint).
+template <typename Landing>
+bool GripperFits(const PackingState& s, const Box3& b, Landing landing) {
+  const GripperRule& g = s.setting().gripper;
+  if (!g.on()) return true;
+  const Size3& bin = s.setting().bin;
+  const int32_t limit = b.z + b.h - g.grip_depth;  // the strips' tops may reach this
+  // along_x: the fingers close along x (strips at x - fingers and x + l), else along y.
+  for (const bool along_x : {false, true}) {
+    const int32_t lo = along_x ? b.x : b.y, side = along_x ? b.l : b.w,
+                  room = along_x ? bin.l : bin.w;
+    const int32_t across0 = along_x ? b.y : b.x, across = along_x ? b.w : b.l;
+    const int32_t across_room = along_x ? bin.w : bin.l;
+    // The finger's span across, centred on the box: cells j with 2j < 2c + fw, 2j + 2 > 2c - fw.
+    const int32_t c2 = 2 * across0 + across;
+    const int32_t j0 = std::max<int32_t>(0, (c2 - g.finger_width) / 2);
+    const int32_t j1 = std::min<int32_t>(across_room, (c2 + g.finger_width + 1) / 2);
+    bool fits = true;
+    for (const int32_t start : {lo - g.fingers, lo + side}) {
+      const int32_t a0 = std::max<int32_t>(0, start), a1 = std::min(room, start + g.fingers);
+      if (g.walls && (start < 0 || start + g.fingers > room)) fits = false;
+      if (!fits || a1 <= a0 || j1 <= j0) continue;  // the strip is outside the bin: free
+      const int32_t top =
+          along_x ? landing(a0, j0, a1 - a0, j1 - j0) : landing(j0, a0, j1 - j0, a1 - a0);
+      if (top > limit) fits = false;
+    }
+    if (fits) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 bool IsStable(const PackingState& s, const Box3& b, float density, Workspace& ws) {
+  if (!GripperFits(s, b, [&](int32_t x, int32_t y, int32_t l, int32_t w) {
+        return s.LandingHeight(x, y, l, w);
+      }))
+    return false;
   switch (s.setting().stability) {
     case StabilityRule::kNone:
       return true;
@@ -401,6 +441,10 @@ bool IsStable(const PackingState& s, const Box3& b, float density, Workspace& ws
 }
 
 bool IsStableReference(const PackingState& s, const Box3& b, float density, Workspace& ws) {
+  if (!GripperFits(s, b, [&](int32_t x, int32_t y, int32_t l, int32_t w) {
+        return s.LandingHeightReference(x, y, l, w);
+      }))
+    return false;
   switch (s.setting().stability) {
     case StabilityRule::kNone:
       return true;

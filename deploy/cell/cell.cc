@@ -447,14 +447,30 @@ StatusOr<CellSummary> RunCell(Runtime& runtime, Camera& camera, robot::RobotLink
                           m.grasp_position_base.z};
     grasp.yaw_rad = m.grasp_yaw_deg * M_PI / 180.0;
     grasp.box_height_m = m.height_mm / 1000.0;
-    StatusOr<robot::PickPlacePlan> plan = robot::PlanPickPlace(config, frame, grasp, *gp);
-    if (!plan.ok()) return stop(robot::Outcome::kRefused, plan.status().message());
+    // The grip: across the box's width, or across its length when only that leaves the fingers
+    // room beside it (the gate and the finger check decide; the first refusal is the reason).
+    const Size3& bin = runtime.setting().bin;
+    const std::vector<int32_t> tops = ExpectedHeights(runtime.environment(), bin.l, bin.w);
+    StatusOr<robot::PickPlacePlan> plan = InvalidArgument("no grip");
+    std::string refused;
+    for (robot::GripAxis axis : {robot::GripAxis::kAcrossWidth, robot::GripAxis::kAcrossLength}) {
+      StatusOr<robot::PickPlacePlan> p_axis = robot::PlanPickPlace(config, frame, grasp, *gp, axis);
+      Status fits = p_axis.ok() ? robot::CheckPlan(*p_axis, config) : p_axis.status();
+      if (fits.ok()) fits = robot::CheckFingers(*p_axis, config, tops, bin.l, bin.w);
+      if (fits.ok()) {
+        plan = std::move(p_axis);
+        break;
+      }
+      refused += (refused.empty() ? "" : "; ") + fits.message();
+    }
+    if (!plan.ok()) return stop(robot::Outcome::kRefused, "no grip fits: " + refused);
     Json placed = {{"event", "placed"},
                    {"container", container},
                    {"step", runtime.environment().num_packed()},
                    {"item", {item.l, item.w, item.h}},
                    {"placement", {p.box.x, p.box.y, p.box.z, p.box.l, p.box.w, p.box.h}},
                    {"orientation", gp->orientation},
+                   {"grip", robot::ToString(plan->axis)},
                    {"proposal", p.from_proposal}};
     placed.update(measured);
     vision::Transform view;

@@ -28,6 +28,7 @@ void ForEachCellField(Config& c, F&& f) {
   f("release_height_mm", c.release_height_mm);
   f("wall_clearance_mm", c.wall_clearance_mm);
   f("container_walls", c.container_walls);
+  f("finger_check", c.finger_check);
   f("tcp_offset", c.tcp_offset);
   f("workspace_min_m", c.workspace_min_m);
   f("workspace_max_m", c.workspace_max_m);

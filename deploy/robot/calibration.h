@@ -43,8 +43,12 @@ struct CellConfig {
   double wall_clearance_mm = 3;            // the fingers' footprint keeps this from the walls
   // false: the container is an area marked on the table, without walls (the seed paper's "a
   // container of 200 x 200 x 200 mm is defined in front of the arm"): the wall clearance is not
-  // checked. Neither mode checks the fingers against boxes already placed (docs/deploy.md).
+  // checked.
   bool container_walls = true;
+  // The fingers against the boxes already placed (safety.h's CheckFingers, the cell's grip
+  // choice): a box whose top is above the fingertips at the release, less wall_clearance_mm,
+  // must not be under the fingers' footprint.
+  bool finger_check = true;
   UrPose tcp_offset{0, 0, 0.16, 0, 0, 0};   // flange -> TCP (the gripper's fingertip centre)
   Vec3 workspace_min_m{-0.9, -0.9, -0.05};  // base frame bounds of every TCP position
   Vec3 workspace_max_m{0.9, 0.9, 0.9};

@@ -31,6 +31,10 @@ Motion Gripper(Motion::Kind kind, const char* label) { return {kind, {}, {}, lab
 
 }  // namespace
 
+const char* ToString(GripAxis axis) {
+  return axis == GripAxis::kAcrossWidth ? "across width" : "across length";
+}
+
 StatusOr<GridPlacement> PlacementOf(const Size3& item, const Box3& placed) {
   for (int orientation = 0; orientation < 2; ++orientation)
     if (Orient(item, orientation) == placed.size()) return GridPlacement{placed, orientation};
@@ -46,7 +50,8 @@ Mat3 ToolDownRotation(const Mat3& frame, double yaw) {
 }
 
 StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame& frame,
-                                      const Grasp& grasp, const GridPlacement& placement) {
+                                      const Grasp& grasp, const GridPlacement& placement,
+                                      GripAxis axis) {
   const Box3& b = placement.box;
   if (placement.orientation != 0 && placement.orientation != 1)
     return InvalidArgument("placement orientation " + std::to_string(placement.orientation) +
@@ -61,7 +66,9 @@ StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame&
   const double hang_mm = height_mm - depth_mm;  // TCP down to the box bottom
 
   // Pick: a two-finger grasp is symmetric under a half turn, so the yaw is taken in (-90, 90].
-  double pick_yaw = WrapAngle(grasp.yaw_rad);
+  // Across length: tool x along the box's w side, so the fingers (tool y) close across l.
+  const double turn = axis == GripAxis::kAcrossLength ? kPi / 2 : 0.0;
+  double pick_yaw = WrapAngle(grasp.yaw_rad + turn);
   if (pick_yaw > kPi / 2) pick_yaw -= kPi;
   if (pick_yaw <= -kPi / 2) pick_yaw += kPi;
   const Mat3 pick_rotation = ToolDownRotation(base, pick_yaw);
@@ -71,7 +78,7 @@ StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame&
   // container; of the two equivalent half turns, the one nearer the pick yaw (less wrist travel).
   const Transform& bc = frame.base_from_container;
   const double frame_yaw = std::atan2(bc.r[1][0], bc.r[0][0]);
-  double place_yaw = placement.orientation == 0 ? 0.0 : kPi / 2;
+  double place_yaw = (placement.orientation == 0 ? 0.0 : kPi / 2) + turn;
   if (std::fabs(WrapAngle(frame_yaw + place_yaw - pick_yaw)) >
       std::fabs(WrapAngle(frame_yaw + place_yaw + kPi - pick_yaw)))
     place_yaw += kPi;
@@ -94,8 +101,11 @@ StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& c, const ContainerFrame&
     return PoseAt(Apply(bc, {cx * mm, cy * mm, tcp_z_mm * mm}), place_rotation);
   };
 
-  // The fingers close along the tool's y axis: the container's y at orientation 0, its x at 1.
-  const bool fingers_along_x = placement.orientation == 1;
+  // The fingers close along the tool's y axis: the container's y at orientation 0, its x at 1,
+  // the other way round across length.
+  const bool fingers_along_x = (placement.orientation == 1) != (axis == GripAxis::kAcrossLength);
+  plan.axis = axis;
+  plan.fingertip_release_mm = release_tcp_mm;
   const double gripped_mm = (fingers_along_x ? b.l : b.w) * u;
   plan.grip_width_mm = gripped_mm;
   const double half_closing = gripped_mm / 2 + c.release_gap_mm + c.finger_thickness_mm;

@@ -33,6 +33,12 @@ struct GridPlacement {
 // the item's height, impossible for this cell).
 StatusOr<GridPlacement> PlacementOf(const Size3& item, const Box3& placed);
 
+// Which pair of the box's vertical sides the fingers hold: its two l sides (closing across w,
+// the default) or its two w sides (closing across l; the tool turned 90 degrees at the pick and
+// at the place, so the placement is the same).
+enum class GripAxis { kAcrossWidth = 0, kAcrossLength = 1 };
+const char* ToString(GripAxis axis);
+
 struct Motion {
   enum class Kind { kMoveJ, kMoveL, kGripperOpen, kGripperClose };
   Kind kind = Kind::kMoveJ;
@@ -51,6 +57,8 @@ struct PickPlacePlan {
   double finger_footprint_mm[4] = {0, 0, 0, 0};
   double approach_bottom_mm = 0;
   double grip_width_mm = 0;  // the box side between the fingers
+  GripAxis axis = GripAxis::kAcrossWidth;
+  double fingertip_release_mm = 0;  // container frame z of the fingertips (the TCP) at release
 };
 
 // The TCP rotation pointing down (tool z = -frame z) with tool x at `yaw` about the frame's z.
@@ -59,6 +67,7 @@ Mat3 ToolDownRotation(const Mat3& frame, double yaw);
 // The motions for picking at `grasp` and placing at `placement`. Refuses (InvalidArgument) an
 // orientation other than 0 or 1 or a non-positive box; the safety gate checks everything else.
 StatusOr<PickPlacePlan> PlanPickPlace(const CellConfig& config, const ContainerFrame& frame,
-                                      const Grasp& grasp, const GridPlacement& placement);
+                                      const Grasp& grasp, const GridPlacement& placement,
+                                      GripAxis axis = GripAxis::kAcrossWidth);
 
 }  // namespace packtree::deploy::robot

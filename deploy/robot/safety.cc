@@ -81,4 +81,28 @@ Status CheckPlan(const PickPlacePlan& plan, const CellConfig& c) {
   return Status::Ok();
 }
 
+Status CheckFingers(const PickPlacePlan& plan, const CellConfig& c,
+                    const std::vector<int32_t>& heights_units, int cells_x, int cells_y) {
+  if (!c.finger_check) return Status::Ok();
+  if (heights_units.size() != static_cast<size_t>(cells_x) * cells_y)
+    return InvalidArgument("finger check: the height map does not have cells_x * cells_y cells");
+  const double u = c.grid_unit_mm, *f = plan.finger_footprint_mm;
+  const Box3& b = plan.placement.box;
+  const double limit = plan.fingertip_release_mm - c.wall_clearance_mm;
+  for (int x = 0; x < cells_x; ++x)
+    for (int y = 0; y < cells_y; ++y) {
+      if (x >= b.x && x < b.x + b.l && y >= b.y && y < b.y + b.w) continue;  // under the box
+      if (!(x * u < f[2] && (x + 1) * u > f[0] && y * u < f[3] && (y + 1) * u > f[1])) continue;
+      const double top = heights_units[static_cast<size_t>(x) * cells_y + y] * u;
+      if (top > limit)
+        return Refuse(
+            "gripping %s, at the release the fingers (%.1f..%.1f x %.1f..%.1f mm) come down onto "
+            "cell (%d, %d), whose top at %.1f mm is above the fingertips (%.1f mm) less the "
+            "clearance %.1f mm",
+            ToString(plan.axis), f[0], f[2], f[1], f[3], x, y, top, plan.fingertip_release_mm,
+            c.wall_clearance_mm);
+    }
+  return Status::Ok();
+}
+
 }  // namespace packtree::deploy::robot

@@ -3,6 +3,9 @@
 // rule, the motion and the value (docs/deploy_robot.md lists the rules).
 #pragma once
 
+#include <cstdint>
+#include <vector>
+
 #include "core/setting.h"
 #include "core/status.h"
 #include "deploy/robot/calibration.h"
@@ -20,5 +23,12 @@ Status CheckSetting(const Setting& setting, const CellConfig& config);
 // inner wall; the gripped side within the gripper's opening; the box bottom above the rim at the
 // place approach.
 Status CheckPlan(const PickPlacePlan& plan, const CellConfig& config);
+
+// The fingers against the boxes already in the container (config.finger_check; OK when off):
+// refused when a grid cell under the fingers' footprint at the release, outside the placed box's
+// own footprint, has its top above the fingertips less wall_clearance_mm. heights_units: the
+// container's tops per grid cell, x-major (cells_x * cells_y), before this box.
+Status CheckFingers(const PickPlacePlan& plan, const CellConfig& config,
+                    const std::vector<int32_t>& heights_units, int cells_x, int cells_y);
 
 }  // namespace packtree::deploy::robot

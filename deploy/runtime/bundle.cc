@@ -207,6 +207,10 @@ std::vector<std::string> SettingKeys(const Setting& s) {
       "reward.beta=" + Format("%.17g", s.reward.beta),
       "fc_stride=" + i(s.fc_stride),
       std::string("fc_range=") + (s.fc_range == FcRange::kFull ? "full" : "reference"),
+      "gripper.fingers=" + i(s.gripper.fingers),
+      "gripper.finger_width=" + i(s.gripper.finger_width),
+      "gripper.grip_depth=" + i(s.gripper.grip_depth),
+      std::string("gripper.walls=") + (s.gripper.walls ? "1" : "0"),
   };
 }
 

@@ -300,6 +300,8 @@ const char* KindName(ViolationKind kind) {
       return "stability";
     case ViolationKind::kPileStability:
       return "pile-stability";
+    case ViolationKind::kGripper:
+      return "gripper";
     case ViolationKind::kUtilization:
       return "utilization";
   }
@@ -489,7 +491,42 @@ int32_t Checker::LandingHeight(int32_t x, int32_t y, int32_t l, int32_t w) const
   return static_cast<int32_t>(z);
 }
 
+bool Checker::GripperRoom(const Box3& b) const {
+  const GripperRule& g = setting_.gripper;
+  const Size3 bin = setting_.bin;
+  for (int axis = 0; axis < 2; ++axis) {  // 0: the fingers close along x, 1: along y
+    bool room = true;
+    for (int32_t cx = -g.fingers; cx < bin.l + g.fingers && room; ++cx)
+      for (int32_t cy = -g.fingers; cy < bin.w + g.fingers && room; ++cy) {
+        // Is cell (cx, cy) under a finger? Beside the box along the closing axis, within the
+        // finger's span (centred on the box) across it.
+        const int32_t a = axis == 0 ? cx : cy, c = axis == 0 ? cy : cx;
+        const int32_t lo = axis == 0 ? b.x : b.y, len = axis == 0 ? b.l : b.w;
+        const double centre = axis == 0 ? b.y + 0.5 * b.w : b.x + 0.5 * b.l;
+        const bool beside =
+            (a >= lo - g.fingers && a < lo) || (a >= lo + len && a < lo + len + g.fingers);
+        const bool across =
+            c < centre + 0.5 * g.finger_width && c + 1 > centre - 0.5 * g.finger_width;
+        if (!beside || !across) continue;
+        if (cx < 0 || cy < 0 || cx >= bin.l || cy >= bin.w) {
+          if (g.walls) room = false;  // a wall stands there
+          continue;
+        }
+        if (LandingHeight(cx, cy, 1, 1) > b.z + b.h - g.grip_depth) room = false;
+      }
+    if (room) return true;
+  }
+  return false;
+}
+
 Verdict Checker::Stability(const Box3& b, int32_t step, StepCheck* out) const {
+  if (setting_.gripper.on() && !GripperRoom(b)) {
+    if (out)
+      out->violations.push_back(
+          {step, ViolationKind::kGripper,
+           "gripper: no room for the fingers beside box " + BoxString(b) + " along x or y"});
+    return Verdict::kFail;
+  }
   if (setting_.stability == StabilityRule::kNone || b.z == 0) return Verdict::kPass;
   const Support sup = ComputeSupportFromBoxes(boxes_, num_placed(), b);
   const int64_t area = int64_t{b.l} * b.w;

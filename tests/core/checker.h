@@ -46,6 +46,7 @@ enum class ViolationKind {
   kLanding,        // z is not the landing height (floating or sunk)
   kStability,      // the new box fails the setting's stability rule
   kPileStability,  // pct-massflow: an earlier box tips under the new load
+  kGripper,        // Setting::gripper: no room for the fingers beside the new box
   kUtilization,    // reported utilization differs from the checker's
 };
 const char* KindName(ViolationKind kind);
@@ -165,6 +166,8 @@ class Checker {
   // Stability of `b` as the next box at its landing height (geometry assumed valid).
   // Appends violations / borderline notes when `out` is given; returns the verdict.
   Verdict Stability(const Box3& b, int32_t step, StepCheck* out) const;
+  // Setting::gripper, cell by cell: room for the fingers along x or along y.
+  bool GripperRoom(const Box3& b) const;
 
   Setting setting_;
   ItemSequence items_;

@@ -15,6 +15,49 @@ using testing_helpers::Drop;
 using testing_helpers::PlaceAll;
 using testing_helpers::SmallSetting;
 
+// Setting::gripper: the fingers need a strip beside the box along x or along y whose tops stay
+// grip_depth below the box's top; with walls the strips must lie inside the bin.
+TEST(Gripper, RoomBesideTheBoxAlongXOrY) {
+  Setting s = SmallSetting(StabilityRule::kNone);
+  s.gripper.fingers = 1;
+  PackingState st(s);
+  Workspace ws(s);
+  PlaceAll(st, ws, {{0, 0, 2, 2, 3}});  // a 3-tall block in the corner
+  const auto both = [&](const Box3& b) {
+    const bool fast = IsStable(st, b, 1.0f, ws);
+    EXPECT_EQ(fast, IsStableReference(st, b, 1.0f, ws)) << b.x << "," << b.y;
+    return fast;
+  };
+  // Beside the block along x: the x strip holds the block (3 > 0 + 1 - 1), but along y the
+  // strips are the floor (y = 2) and outside the bin (y = -1): it fits.
+  EXPECT_TRUE(both(Drop(st, 2, 0, 2, 2, 1)));
+  // Boxed in along x by the block and along y by another block: no room.
+  PlaceAll(st, ws, {{2, 2, 2, 2, 3}});
+  EXPECT_FALSE(both(Drop(st, 2, 0, 2, 2, 1)));
+  // A taller box next to the block: the block is below its top by 1 = grip_depth: it fits.
+  EXPECT_TRUE(both(Drop(st, 2, 0, 2, 2, 4)));
+  // The finger's span is the middle of the box: a 3-wide box at y = 4 whose middle cell (y = 5)
+  // has the floor beside it along x, though its neighbours along x are blocked elsewhere.
+  PlaceAll(st, ws, {{5, 4, 1, 1, 5}, {5, 6, 1, 1, 5}, {8, 4, 1, 1, 5}, {8, 6, 1, 1, 5}});
+  PlaceAll(st, ws, {{6, 3, 2, 1, 5}, {6, 7, 2, 1, 5}});  // and along y: blocked
+  EXPECT_TRUE(both(Drop(st, 6, 4, 2, 3, 1)));
+  PlaceAll(st, ws, {{5, 5, 1, 1, 5}});  // now the finger's cell at x = 5 is blocked too
+  EXPECT_FALSE(both(Drop(st, 6, 4, 2, 3, 1)));
+  // Walls: a strip outside the bin is a wall.
+  Setting w = s;
+  w.gripper.walls = true;
+  PackingState sw(w);
+  EXPECT_FALSE(IsStable(sw, Drop(sw, 0, 0, 2, 2, 1), 1.0f, ws));  // the corner
+  EXPECT_TRUE(IsStable(sw, Drop(sw, 1, 0, 2, 2, 1), 1.0f, ws));   // room along x
+  EXPECT_FALSE(IsStable(sw, Drop(sw, 9, 9, 1, 1, 1), 1.0f, ws));  // the far corner
+  EXPECT_TRUE(both(Drop(st, 9, 9, 1, 1, 1)));  // without walls, outside the bin is free
+  // Off by default, and refused with 6 orientations.
+  EXPECT_FALSE(Setting{}.gripper.on());
+  Setting six = s;
+  six.orientation_count = 6;
+  EXPECT_FALSE(six.Validate().ok());
+}
+
 TEST(Massflow, OverhangPastTheShrunkHullFails) {
   const Setting s = SmallSetting(StabilityRule::kPctMassflow);
   PackingState st(s);

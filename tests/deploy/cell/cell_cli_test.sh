@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# `packtree cell` from the command line: a bundle of models/pct-s1.h5 packs a synthetic pick area
+# `packtree cell` from the command line: a bundle of models/pct-s1.h5 on the cell's setting
+# cell-s1 (room for the fingers beside every box) packs a synthetic pick area
 # through the in-process fake controller; its placements equal `packtree eval --dump` on the
 # measured items; a paused run resumes from its log to the same end; a session recorded with the
 # container check (--record, --container-check) plays back from its folder (--camera DIR) to the
@@ -9,10 +10,10 @@ set -u
 # shellcheck source=../../cli/expect.sh
 source "$2/tests/cli/expect.sh" "$1" "$2"
 
-check "export" "$bin" export "$src/models/pct-s1.h5" --out "$tmp/b.h5"
+check "export" "$bin" export "$src/models/pct-s1.h5" --setting cell-s1 --out "$tmp/b.h5"
 check "cell" "$bin" cell --bundle "$tmp/b.h5" --robot fake --containers 2 --boxes 30 \
   --log "$tmp/a.jsonl" --items "$tmp/items.csv" --placements "$tmp/a.csv"
-check "eval" "$bin" eval --setting pct-s1 --policy "$src/models/pct-s1.h5" \
+check "eval" "$bin" eval --setting cell-s1 --policy "$src/models/pct-s1.h5" \
   --sequences "$tmp/items.csv" --seed 1 --dump "$tmp/eval.csv"
 check "cell placements == eval --dump" cmp "$tmp/a.csv" "$tmp/eval.csv"
 # The same run paused after 7 boxes and resumed: the same placements.
@@ -51,6 +52,12 @@ expect_fail "cannot open the cell log" cell --bundle "$tmp/b.h5" --dry-run --res
   --log "$tmp/none.jsonl"
 check "export pct-s2" "$bin" export "$src/models/pct-s2.h5" --setting pct-s2 --out "$tmp/s2.h5"
 expect_fail "6 orientations" cell --bundle "$tmp/s2.h5" --dry-run --log "$tmp/x.jsonl"
+# pct-s1 itself (no room for the fingers): the gate refuses the first box the fingers would hit.
+check "export pct-s1" "$bin" export "$src/models/pct-s1.h5" --out "$tmp/s1.h5"
+"$bin" cell --bundle "$tmp/s1.h5" --dry-run --boxes 60 --log "$tmp/s1.jsonl" > "$tmp/s1.out" 2>&1
+rc=$?
+check "a policy without room for the fingers is stopped (exit 3)" test "$rc" -eq 3
+check "... by the finger check" grep -q "no grip fits: .*come down onto cell" "$tmp/s1.out"
 
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]

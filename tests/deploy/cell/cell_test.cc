@@ -1,4 +1,6 @@
-// The robot cell end to end (deploy/cell/cell.h): the bundle of models/pct-s1.h5 packs two
+// The robot cell end to end (deploy/cell/cell.h): the bundle of models/pct-s1.h5 on the cell's
+// setting cell-s1 (pct-s1 with room for the fingers: every placement passes the gate's finger
+// check) packs two
 // containers from the synthetic camera's pick area through the fake UR controller, in five runs
 // that each start afresh from the log (a pause, then a protective stop, a dropped connection and
 // a timeout injected into the next program, then the rest). Checked: every program the
@@ -36,7 +38,7 @@ std::string SourceDir() {
 struct Harness {
   std::string dir = ::testing::TempDir() + "/packtree_cell_" + std::to_string(::getpid());
   std::string bundle = dir + "_bundle.h5";
-  Setting setting = *NamedSetting("pct-s1");
+  Setting setting = *NamedSetting("cell-s1");
   std::vector<Size3> items;
   robot::CellConfig config;
   CellOptions options;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "core/setting.h"
 
@@ -125,6 +126,50 @@ TEST(SafetyGateTest, WallClearanceOfTheFingers) {
   open.container_walls = false;
   EXPECT_TRUE(CheckPlan(Plan(open, {{3, 0, 0, 2, 2, 2}, 0}), open).ok());
   EXPECT_TRUE(CheckPlan(Plan(open, {{0, 0, 0, 2, 2, 2}, 0}), open).ok());
+}
+
+// The fingers against the boxes already placed, for both grips: a neighbour whose top is above
+// the fingertips at the release (less the clearance) refuses the grip whose fingers come down
+// onto it; the other grip, turned 90 degrees, may pass.
+TEST(SafetyGateTest, FingersAgainstPlacedBoxes) {
+  CellConfig c;
+  c.container_walls = false;
+  std::vector<int32_t> tops(100, 0);  // 10 x 10 cells, x-major
+  // A 2x2x2 box at (4, 4) at orientation 0: across width the fingers close along y, onto the
+  // cells at y = 3 and y = 6 (x 4..5); across length along x, onto x = 3 and x = 6.
+  const GridPlacement p{{4, 4, 0, 2, 2, 2}, 0};
+  const auto plan = [&](GripAxis axis) {
+    StatusOr<PickPlacePlan> r = PlanPickPlace(c, Frame(), kGrasp, p, axis);
+    EXPECT_TRUE(r.ok()) << r.status().message();
+    return *r;
+  };
+  const PickPlacePlan width = plan(GripAxis::kAcrossWidth), length = plan(GripAxis::kAcrossLength);
+  EXPECT_EQ(width.axis, GripAxis::kAcrossWidth);
+  // The fingertips at the release: the box bottom 5 mm up, the grip 10 mm below its 40 mm top.
+  EXPECT_NEAR(width.fingertip_release_mm, 35, 1e-9);
+  EXPECT_TRUE(CheckFingers(width, c, tops, 10, 10).ok());
+  EXPECT_TRUE(CheckFingers(length, c, tops, 10, 10).ok());
+  // The footprints: across width spans y, across length spans x.
+  EXPECT_LT(width.finger_footprint_mm[1], 80);
+  EXPECT_GT(width.finger_footprint_mm[3], 120);
+  EXPECT_LT(length.finger_footprint_mm[0], 80);
+  EXPECT_GT(length.finger_footprint_mm[2], 120);
+  // A 40 mm neighbour at (4, 3): its top (40) is above 35 - 3, so across width is refused...
+  tops[4 * 10 + 3] = 2;
+  ExpectRefused(CheckFingers(width, c, tops, 10, 10), "come down onto cell (4, 3)");
+  EXPECT_TRUE(CheckFingers(length, c, tops, 10, 10).ok());  // ...across length is not
+  // ...and a 20 mm one (top 20 <= 32) lets both through.
+  tops[4 * 10 + 3] = 1;
+  EXPECT_TRUE(CheckFingers(width, c, tops, 10, 10).ok());
+  // Off in the config: not checked.
+  tops[4 * 10 + 3] = 9;
+  c.finger_check = false;
+  EXPECT_TRUE(CheckFingers(width, c, tops, 10, 10).ok());
+  c.finger_check = true;
+  EXPECT_FALSE(CheckFingers(width, c, std::vector<int32_t>(7), 10, 10).ok());
+  // Across length turns the tool by 90 degrees at the pick and at the place: same box position.
+  EXPECT_NEAR(width.center_mm[0], length.center_mm[0], 1e-12);
+  EXPECT_NE(width.motions[2].pose.rz, length.motions[2].pose.rz);
 }
 
 TEST(SafetyGateTest, BoxInsideTheContainer) {
