@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/status.h"
+#include "kernels/internal/attention_rows.h"
 #include "kernels/internal/matmul.h"
 #include "kernels/internal/softmax.h"
 #include "kernels/kernel_path.h"
@@ -15,28 +16,6 @@ namespace {
 // have no scalar tails (the reference path keeps ld = n).
 constexpr int kRowAlign = 16;
 inline int PaddedRow(int n) { return (n + kRowAlign - 1) / kRowAlign * kRowAlign; }
-
-// dist (n x ld) = ||p_i - p_j||_2 for j < n (columns [n, ld) hold finite filler), positions
-// (n x 3). The coordinates are first split into three contiguous columns (scratch: 3 ld) so
-// the inner loop vectorizes, sqrt included.
-template <typename T>
-void PairDistances(int n, int ld, const T* p, T* dist, T* scratch) {
-  T* px = scratch;
-  T* py = scratch + ld;
-  T* pz = scratch + 2 * ld;
-  for (int i = 0; i < ld; ++i) {
-    px[i] = i < n ? p[i * 3] : T(0);
-    py[i] = i < n ? p[i * 3 + 1] : T(0);
-    pz[i] = i < n ? p[i * 3 + 2] : T(0);
-  }
-  for (int i = 0; i < n; ++i) {
-    T* di = dist + static_cast<size_t>(i) * ld;
-    for (int j = 0; j < ld; ++j) {
-      const T dx = px[i] - px[j], dy = py[i] - py[j], dz = pz[i] - pz[j];
-      di[j] = std::sqrt(dx * dx + dy * dy + dz * dz);
-    }
-  }
-}
 
 // Copies the first n columns of rows of stride ld into a contiguous (n x n) block.
 template <typename T>
@@ -50,39 +29,6 @@ void CompactRows(int n, int ld, const T* src, T* dst) {
 template <typename T>
 inline T Score(T s, T t, T penalty, const T* dist, int ij) {
   return dist ? s + t - penalty * dist[ij] : s + t;
-}
-
-// alpha (n x ld): row-wise softmax of LeakyReLU(u_ij) over j < n; s_i = s[i * stride],
-// t_j = t[j * stride]; dist has the row stride ld too. scratch: ld values. The fast path
-// (ld a multiple of 16) scores whole rows and leaves alpha = 0 in the padding columns.
-template <typename T>
-void AttentionSoftmax(int n, int ld, const T* s, const T* t, int stride, const T* dist, T penalty,
-                      T slope, T* alpha, T* scratch) {
-  const bool reference = UseReference();
-  // t gathered once into a contiguous row so the score loops vectorize.
-  T* trow = scratch;
-  for (int j = 0; j < ld; ++j) trow[j] = j < n ? t[j * stride] : T(0);
-  for (int i = 0; i < n; ++i) {
-    T* a = alpha + static_cast<size_t>(i) * ld;
-    const T si = s[i * stride];
-    if (dist) {
-      const T* di = dist + static_cast<size_t>(i) * ld;
-      for (int j = 0; j < ld; ++j) {
-        const T u = si + trow[j] - penalty * di[j];  // = Score(): Backward's branch agrees
-        a[j] = u > T(0) ? u : slope * u;
-      }
-    } else {
-      for (int j = 0; j < ld; ++j) {
-        const T u = si + trow[j];
-        a[j] = u > T(0) ? u : slope * u;
-      }
-    }
-    if (reference) {
-      internal::SoftmaxInPlace(n, a, true);
-    } else {
-      internal::SoftmaxPaddedRow(n, ld, a);
-    }
-  }
 }
 
 }  // namespace
@@ -190,14 +136,25 @@ void SwGanLayer<T>::Forward(const T* params, int num_states, const int* offsets,
     T* dist = reference ? kept_dist : block_dist_.data();
     const bool use_dist = penalty != T(0);
     if (use_dist) {
-      PairDistances(n, ld, positions + static_cast<size_t>(r0) * 3, dist, pos_.data());
+      const T* p = positions + static_cast<size_t>(r0) * 3;
+      if (reference) {
+        internal::PairDistances(n, ld, p, dist, pos_.data());
+      } else {
+        internal::FastPairDistances(n, ld, p, dist, pos_.data());
+      }
       if (!reference && keep_for_backward) CompactRows(n, ld, dist, kept_dist);
     }
     for (int k = 0; k < heads; ++k) {
       T* a = reference ? kept_alpha + k * pairs : block_alpha_.data();
-      AttentionSoftmax(n, ld, s_.data() + r0 * heads + k, t_.data() + r0 * heads + k, heads,
-                       use_dist ? dist : static_cast<const T*>(nullptr), penalty, slope, a,
-                       grad_t_.data());
+      const T* sk = s_.data() + r0 * heads + k;
+      const T* tk = t_.data() + r0 * heads + k;
+      const T* dk = use_dist ? dist : static_cast<const T*>(nullptr);
+      if (reference) {
+        internal::AttentionSoftmax(n, ld, sk, tk, heads, dk, penalty, slope, a, grad_t_.data(),
+                                   /*reference=*/true);
+      } else {
+        internal::FastAttentionSoftmax(n, ld, sk, tk, heads, dk, penalty, slope, a, grad_t_.data());
+      }
       // o (n x dh) = alpha (n x n) z (n x dh): the register-tile product, rows independent.
       internal::RowMatMul(n, n, dh, a, ld, z_.data() + static_cast<size_t>(r0) * hd + k * dh, hd,
                           static_cast<const T*>(nullptr), act, act_slope,

@@ -14,6 +14,7 @@
 
 #include "core/item_source.h"
 #include "core/random.h"
+#include "kernels/kernel_path.h"
 #include "model/network_policy.h"
 #include "model/policy_model.h"
 #include "rollout/batch_policy.h"
@@ -227,14 +228,15 @@ int BenchPolicyInArena(const BenchPolicyOptions& o) {
                         {o.backward ? "samples_per_s" : "decisions_per_s", rate},
                         {"mean_nodes", static_cast<double>(nodes) / o.batch},
                         {"mean_candidates", static_cast<double>(cands) / o.batch},
-                        {"parameters", models[0]->store().size()}};
+                        {"parameters", models[0]->store().size()},
+                        {"isa", kernels::IsaName()}};
     std::printf("%s\n", j.dump().c_str());
   } else {
-    std::printf("%-8s %-9s %7s %7s %14s %11s %11s\n", "setting", "encoder", "batch", "threads",
-                o.backward ? "samples/s" : "decisions/s", "nodes/state", "cands/state");
-    std::printf("%-8s %-9s %7d %7d %14.0f %11.1f %11.1f\n", s->name.c_str(), o.encoder.c_str(),
+    std::printf("%-8s %-9s %7s %7s %14s %11s %11s %-8s\n", "setting", "encoder", "batch", "threads",
+                o.backward ? "samples/s" : "decisions/s", "nodes/state", "cands/state", "isa");
+    std::printf("%-8s %-9s %7d %7d %14.0f %11.1f %11.1f %-8s\n", s->name.c_str(), o.encoder.c_str(),
                 o.batch, o.threads, rate, static_cast<double>(nodes) / o.batch,
-                static_cast<double>(cands) / o.batch);
+                static_cast<double>(cands) / o.batch, kernels::IsaName());
   }
   return 0;
 }
@@ -293,15 +295,16 @@ int BenchDecide(const BenchDecideOptions& o) {
   mean /= static_cast<double>(us.size());
   if (o.json) {
     nlohmann::json j = {
-        {"setting", s->name}, {"proposals", o.proposals}, {"sample_steps", o.sample_steps},
-        {"width", o.width},   {"decisions", us.size()},   {"mean_us", mean},
-        {"p50_us", pct(0.5)}, {"p99_us", pct(0.99)},      {"max_us", us.back()}};
+        {"setting", s->name},       {"proposals", o.proposals}, {"sample_steps", o.sample_steps},
+        {"width", o.width},         {"decisions", us.size()},   {"mean_us", mean},
+        {"p50_us", pct(0.5)},       {"p99_us", pct(0.99)},      {"max_us", us.back()},
+        {"isa", kernels::IsaName()}};
     std::printf("%s\n", j.dump().c_str());
   } else {
-    std::printf("%-8s %9s %6s %6s %10s %9s %9s %9s\n", "setting", "proposals", "ddim", "width",
-                "decisions", "mean_us", "p50_us", "p99_us");
-    std::printf("%-8s %9d %6d %6d %10zu %9.1f %9.1f %9.1f\n", s->name.c_str(), o.proposals,
-                o.sample_steps, o.width, us.size(), mean, pct(0.5), pct(0.99));
+    std::printf("%-8s %9s %6s %6s %10s %9s %9s %9s %-8s\n", "setting", "proposals", "ddim", "width",
+                "decisions", "mean_us", "p50_us", "p99_us", "isa");
+    std::printf("%-8s %9d %6d %6d %10zu %9.1f %9.1f %9.1f %-8s\n", s->name.c_str(), o.proposals,
+                o.sample_steps, o.width, us.size(), mean, pct(0.5), pct(0.99), kernels::IsaName());
   }
   return 0;
 }

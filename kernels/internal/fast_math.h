@@ -2,17 +2,22 @@
 #pragma once
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <cstdint>
 
+#include "kernels/internal/isa_local.h"
+
 namespace packtree::kernels::internal {
+PACKTREE_ISA_LOCAL_BEGIN
 
 // x[i] = exp(x[i]) for x[i] <= 88. Cephes-style range reduction and degree-6 polynomial; the
 // relative error is below 2e-7 (float). Written as plain arithmetic so the loop vectorizes.
 inline void ExpInPlace(int n, float* x) {
   for (int i = 0; i < n; ++i) {
-    const float v = std::min(std::max(x[i], -87.0f), 88.0f);
+    // = std::min(std::max(x[i], -87.f), 88.f), written out so that a per-ISA unit instantiates
+    // no std template (kernels/internal/isa_local.h).
+    const float lo = x[i] < -87.0f ? -87.0f : x[i];
+    const float v = 88.0f < lo ? 88.0f : lo;
     // Round v / ln 2 to the nearest integer with the 1.5 * 2^23 trick (no floor needed).
     const float fx = (v * 1.44269504088896341f + 12582912.0f) - 12582912.0f;
     const float r = (v - fx * 0.693359375f) - fx * -2.12194440e-4f;
@@ -24,7 +29,7 @@ inline void ExpInPlace(int n, float* x) {
     y = y * r + 5.0000001201e-1f;
     y = y * r * r + r + 1.0f;
     const int32_t e = (static_cast<int32_t>(fx) + 127) << 23;
-    x[i] = y * std::bit_cast<float>(e);
+    x[i] = y * __builtin_bit_cast(float, e);  // std::bit_cast without its template
   }
 }
 
@@ -86,4 +91,5 @@ inline void ExpInPlace(int n, double* x) {
   for (int i = 0; i < n; ++i) x[i] = std::exp(x[i]);
 }
 
+PACKTREE_ISA_LOCAL_END
 }  // namespace packtree::kernels::internal

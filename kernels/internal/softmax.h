@@ -5,8 +5,10 @@
 #include <cmath>
 
 #include "kernels/internal/fast_math.h"
+#include "kernels/internal/isa_local.h"
 
 namespace packtree::kernels::internal {
+PACKTREE_ISA_LOCAL_BEGIN
 
 // a (n) = exp(a - max a) / sum exp(a - max a). The reference path uses std::exp and serial
 // max/sum; the fast path the polynomial exp and 16-way partial max/sum (vectorizable).
@@ -14,7 +16,7 @@ template <typename T>
 inline void SoftmaxInPlace(int n, T* a, bool reference) {
   if (reference) {
     T max_v = a[0];
-    for (int j = 1; j < n; ++j) max_v = std::max(max_v, a[j]);
+    for (int j = 1; j < n; ++j) max_v = max_v < a[j] ? a[j] : max_v;  // std::max
     T sum = 0;
     for (int j = 0; j < n; ++j) {
       a[j] = std::exp(a[j] - max_v);
@@ -43,4 +45,5 @@ inline void SoftmaxPaddedRow(int n, int ld, T* a) {
   for (int j = 0; j < ld; ++j) a[j] *= inv;
 }
 
+PACKTREE_ISA_LOCAL_END
 }  // namespace packtree::kernels::internal

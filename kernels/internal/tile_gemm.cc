@@ -1,18 +1,26 @@
 // The register-tile products behind MatMulBias and the fast Gemm (kernels/internal/matmul.h):
 // row tiles whose outputs stay in vector registers, the padded column tail, and the per-thread
-// scratch for the padded tail and a transposed operand. Split out of linear.cc so the layers
-// and the product kernels live apart (a per-ISA build of this unit is the seam for choosing
-// the kernel path at run time).
-#include <algorithm>
-#include <cmath>
+// scratch for the padded tail and a transposed operand.
+//
+// The per-ISA unit: kernels/CMakeLists.txt compiles this file once per kernel ISA (baseline,
+// AVX2 + FMA, AVX-512) with that ISA's -m flags and PACKTREE_ISA_NS set to its namespace
+// (isa_baseline, isa_avx2, isa_avx512; isa_native in a -march=native build), and
+// tile_dispatch.cc calls the one kernel_path.h's GetIsa() names. So that no instance compiled
+// with wider instructions can replace a narrower one at link time (docs/kernels.md, "Kernel
+// ISA chosen at run time"), everything here is in PACKTREE_ISA_NS, all but the entry points in
+// an anonymous namespace inside it, and the unit calls no inline function or template of a
+// shared header that is not inlined (kernels_isa_symbols_test checks the objects with nm).
 #include <cstring>
 #include <memory>
 
-#include "core/status.h"
-#include "kernels/internal/matmul.h"
-#include "kernels/kernel_path.h"
+#include "kernels/internal/isa_units.h"
 
-namespace packtree::kernels {
+#if !defined(PACKTREE_ISA_NS)
+#error \
+    "kernels/internal/tile_gemm.cc is compiled per ISA with PACKTREE_ISA_NS set (kernels/CMakeLists.txt)"
+#endif
+
+namespace packtree::kernels::internal::PACKTREE_ISA_NS {
 namespace {
 
 // Vector width of the build (the default build is portable SSE2; PACKTREE_NATIVE widens it).
@@ -126,8 +134,6 @@ struct PaddedTail {
   alignas(kVectorBytes) T bias[kLanes];
 };
 
-using internal::kMaxCopiedMatrix;
-
 // The scratch of the fast paths: the padded column tail and a transposed copy of an operand
 // (W^T in LinearBackward, b^T in TileGemm). These used to be stack arrays (up to 96 KiB per
 // call), too much for the small thread stacks a C API or Python caller may run us on; now each
@@ -209,34 +215,14 @@ inline void MatMulRows(int in, int out, const T* x, int ldx, const T* w, int ldw
   }
 }
 
-template <typename T>
-void RowMatMulReference(int rows, int in, int out, const T* x, int ldx, const T* w, int ldw,
-                        const T* bias, T* y, int ldy) {
-  for (int i = 0; i < rows; ++i) {
-    for (int j = 0; j < out; ++j) {
-      T acc = bias ? bias[j] : T(0);
-      for (int k = 0; k < in; ++k)
-        acc += x[static_cast<size_t>(i) * ldx + k] * w[static_cast<size_t>(k) * ldw + j];
-      y[static_cast<size_t>(i) * ldy + j] = acc;
-    }
-  }
-}
-
 }  // namespace
-
-namespace internal {
 
 template <typename T>
 void RowMatMul(int rows, int in, int out, const T* x, int ldx, const T* w, int ldw, const T* bias,
                Activation act, T slope, T* y, int ldy) {
   if (rows <= 0 || out <= 0) return;
-  const bool reference = UseReference();
-  if (reference || !Fusable(act)) {
-    if (reference) {
-      RowMatMulReference(rows, in, out, x, ldx, w, ldw, bias, y, ldy);
-    } else {
-      RowMatMul(rows, in, out, x, ldx, w, ldw, bias, Activation::kIdentity, slope, y, ldy);
-    }
+  if (!Fusable(act)) {
+    RowMatMul(rows, in, out, x, ldx, w, ldw, bias, Activation::kIdentity, slope, y, ldy);
     for (int i = 0; i < rows; ++i) {
       T* yi = y + static_cast<size_t>(i) * ldy;
       ActivationForward(out, act, slope, yi, yi);
@@ -268,8 +254,6 @@ void RowMatMul(int rows, int in, int out, const T* x, int ldx, const T* w, int l
   }
 }
 
-}  // namespace internal
-
 namespace {
 
 // y (m x n, ldy) (+)= op(x) w: op(x) (m x k) is x (m x k, ldx) or, with kTransX, x^T for x
@@ -281,7 +265,7 @@ void TileProduct(int m, int n, int k, const T* x, int ldx, const T* w, int ldw, 
   constexpr int kBlock = 256;
   constexpr int kRows = kVectorBytes == 64 ? 6 : 4;
   for (int k0 = 0; k0 < k; k0 += kBlock) {
-    const int kb = std::min(kBlock, k - k0);
+    const int kb = k - k0 < kBlock ? k - k0 : kBlock;  // no std::min instance here
     const T* xb = kTransX ? x + static_cast<size_t>(k0) * ldx : x + k0;
     const T* wb = w + static_cast<size_t>(k0) * ldw;
     const PaddedTail<T>* tail = PadTail(kb, n, wb, ldw);
@@ -308,8 +292,6 @@ void TileProduct(int m, int n, int k, const T* x, int ldx, const T* w, int ldw, 
 
 }  // namespace
 
-namespace internal {
-
 template <typename T>
 bool TileGemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda, const T* b,
               int ldb, T* c, int ldc, bool accumulate) {
@@ -332,10 +314,6 @@ bool TileGemm(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int l
   return true;
 }
 
-}  // namespace internal
-
-namespace internal {
-
 template <typename T>
 T* ThreadScratchMatrix() {
   return ThreadScratch<T>().matrix;
@@ -351,5 +329,4 @@ PACKTREE_INSTANTIATE(float)
 PACKTREE_INSTANTIATE(double)
 #undef PACKTREE_INSTANTIATE
 
-}  // namespace internal
-}  // namespace packtree::kernels
+}  // namespace packtree::kernels::internal::PACKTREE_ISA_NS

@@ -3,9 +3,10 @@
 // Tolerance policy:
 //  - MatMulBias accumulates in the same order on both paths and rows never interact, so
 //    whole-batch vs split-batch is compared bit for bit, and fast vs reference too, unless the
-//    build has FMA (PACKTREE_NATIVE): GCC then contracts a*b+c differently in the vector and
-//    scalar loops, and fast vs reference is compared to rtol 1e-6, atol 1e-5 (sums of up to
-//    64 products of O(1) values).
+//    ISA in use has FMA (AVX2, AVX-512, PACKTREE_NATIVE): GCC then contracts a*b+c differently in
+//    the vector and scalar loops, and fast vs reference is compared to rtol 1e-6, atol 1e-5 (sums
+//    of up to 64 products of O(1) values). The kernel ISA is chosen at run time (kernel_path.h), so
+//    "has FMA" means IsaMayContract(): ctest runs this program once per ISA (PACKTREE_ISA).
 //  - Backward products (Eigen on the fast path) change the summation order: float results agree
 //    with the reference within rtol 1e-5, atol 1e-5 (inputs are O(1), sums of <= 131 terms).
 //  - Finite differences run in double with central differences, h = 1e-6:
@@ -28,16 +29,10 @@ using testing::ExpectBitwiseEqual;
 using testing::RandomVector;
 using testing::TailSizes;
 
-#if defined(__FMA__)
-constexpr bool kMayContract = true;
-#else
-constexpr bool kMayContract = false;
-#endif
-
-// Bitwise, or within rounding when the build may fuse multiply-adds.
+// Bitwise, or within rounding when the kernel ISA in use may fuse multiply-adds.
 void ExpectSameForward(const std::vector<float>& a, const std::vector<float>& b,
                        const std::string& what) {
-  if (kMayContract) {
+  if (IsaMayContract()) {
     ExpectAllClose(a, b, 1e-6, 1e-5, what);
   } else {
     ExpectBitwiseEqual(a.data(), b.data(), a.size(), what);
