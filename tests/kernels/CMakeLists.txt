@@ -32,5 +32,5 @@ foreach(isa IN LISTS PACKTREE_KERNEL_ISAS)
   list(APPEND isa_objects $<TARGET_OBJECTS:packtree_kernels_${isa}>)
 endforeach()
 add_test(NAME kernels_isa_symbols_test COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/isa_symbols_test.sh
-         ${CMAKE_NM} ${isa_objects})
+         ${CMAKE_NM} ${isa_objects} COMMAND_EXPAND_LISTS)
 set_tests_properties(kernels_isa_symbols_test PROPERTIES LABELS "kernels;isa")
