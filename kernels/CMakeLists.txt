@@ -34,6 +34,9 @@ set(PACKTREE_KERNEL_ISA_FLAGS_avx512 -mavx2 -mfma -mavx512f -mavx512bw -mavx512d
 if(PACKTREE_NATIVE)
   set(PACKTREE_KERNEL_ISAS native)
   target_compile_definitions(packtree_kernels PRIVATE PACKTREE_KERNELS_NATIVE)
+elseif(NOT CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  set(PACKTREE_KERNEL_ISAS baseline)  # the AVX copies exist for x86-64 only
+  target_compile_definitions(packtree_kernels PRIVATE PACKTREE_KERNELS_BASELINE_ONLY)
 else()
   set(PACKTREE_KERNEL_ISAS baseline avx2 avx512)
 endif()

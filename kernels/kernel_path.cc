@@ -15,27 +15,37 @@ std::atomic<KernelPath> g_path{KernelPath::kFast};
 std::atomic<int> g_isa{-1};
 
 bool CpuHas(Isa isa) {
+#if defined(__x86_64__) || defined(__i386__)
   __builtin_cpu_init();  // needed when this runs before the CPU model's own constructor
+#endif
   switch (isa) {
     case Isa::kBaseline:
       return true;
+#if defined(__x86_64__) || defined(__i386__)
     case Isa::kAvx2:
       return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
     case Isa::kAvx512:
       return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
              __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
              __builtin_cpu_supports("fma");
+#else
+    case Isa::kAvx2:
+    case Isa::kAvx512:
+      return false;
+#endif
     case Isa::kNative:
-      return true;  // the build itself ran on (and was compiled for) this kind of CPU
+      return true;  // a -march=native build assumes the CPU it was built on
   }
   return false;
 }
 
 // The ISAs this build was compiled with (kernels/CMakeLists.txt defines PACKTREE_KERNELS_NATIVE
-// for a -DPACKTREE_NATIVE=ON build).
+// for a -DPACKTREE_NATIVE=ON build, PACKTREE_KERNELS_BASELINE_ONLY off x86-64).
 std::vector<Isa> BuiltIsas() {
 #if defined(PACKTREE_KERNELS_NATIVE)
   return {Isa::kNative};
+#elif defined(PACKTREE_KERNELS_BASELINE_ONLY)
+  return {Isa::kBaseline};
 #else
   return {Isa::kBaseline, Isa::kAvx2, Isa::kAvx512};
 #endif

@@ -29,6 +29,8 @@ void RowMatMulReference(int rows, int in, int out, const T* x, int ldx, const T*
 // One switch per entry point: `ns` is the namespace of GetIsa()'s copy of the unit.
 #if defined(PACKTREE_KERNELS_NATIVE)
 #define PACKTREE_ISA_CALL(call) return isa_native::call
+#elif defined(PACKTREE_KERNELS_BASELINE_ONLY)
+#define PACKTREE_ISA_CALL(call) return isa_baseline::call
 #else
 #define PACKTREE_ISA_CALL(call)  \
   switch (GetIsa()) {            \
