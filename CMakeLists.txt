@@ -9,7 +9,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(PACKTREE_NATIVE "Build with -march=native (not portable)" OFF)
+option(PACKTREE_NATIVE "Build with -march=native (not portable; no longer needed for speed: the kernels choose AVX2/AVX-512 at run time)" OFF)
 set(PACKTREE_SANITIZE "" CACHE STRING "Sanitizers: empty, address (ASan+UBSan) or thread (TSan)")
 option(PACKTREE_BUILD_TESTS "Build the tests" ON)
 option(PACKTREE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
