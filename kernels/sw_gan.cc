@@ -150,8 +150,8 @@ void SwGanLayer<T>::Forward(const T* params, int num_states, const int* offsets,
       const T* tk = t_.data() + r0 * heads + k;
       const T* dk = use_dist ? dist : static_cast<const T*>(nullptr);
       if (reference) {
-        internal::AttentionSoftmax(n, ld, sk, tk, heads, dk, penalty, slope, a, grad_t_.data(),
-                                   /*reference=*/true);
+        internal::AttentionSoftmax<true>(n, ld, sk, tk, heads, dk, penalty, slope, a,
+                                         grad_t_.data());
       } else {
         internal::FastAttentionSoftmax(n, ld, sk, tk, heads, dk, penalty, slope, a, grad_t_.data());
       }

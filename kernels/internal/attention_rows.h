@@ -40,9 +40,11 @@ void PairDistances(int n, int ld, const T* p, T* dist, T* scratch) {
 // alpha (n x ld): row-wise softmax of LeakyReLU(u_ij) over j < n; s_i = s[i * stride],
 // t_j = t[j * stride]; dist has the row stride ld too. scratch: ld values. The fast path
 // (ld a multiple of 16) scores whole rows and leaves alpha = 0 in the padding columns.
-template <typename T>
+// kReference: the reference softmax over the n values (a template argument, so a per-ISA unit
+// instantiates only the fast one and no std::exp).
+template <bool kReference, typename T>
 void AttentionSoftmax(int n, int ld, const T* s, const T* t, int stride, const T* dist, T penalty,
-                      T slope, T* alpha, T* scratch, bool reference) {
+                      T slope, T* alpha, T* scratch) {
   // t gathered once into a contiguous row so the score loops vectorize.
   T* trow = scratch;
   for (int j = 0; j < ld; ++j) trow[j] = j < n ? t[j * stride] : T(0);
@@ -61,7 +63,7 @@ void AttentionSoftmax(int n, int ld, const T* s, const T* t, int stride, const T
         a[j] = u > T(0) ? u : slope * u;
       }
     }
-    if (reference) {
+    if constexpr (kReference) {
       internal::SoftmaxInPlace(n, a, true);
     } else {
       internal::SoftmaxPaddedRow(n, ld, a);
@@ -72,7 +74,7 @@ void AttentionSoftmax(int n, int ld, const T* s, const T* t, int stride, const T
 PACKTREE_ISA_LOCAL_END
 
 // The fast paths (ld a multiple of 16) on the ISA in use (kernels/kernel_path.h); the same values
-// as PairDistances and AttentionSoftmax(..., reference = false) above, bit for bit.
+// as PairDistances and AttentionSoftmax<false> above, bit for bit.
 template <typename T>
 void FastPairDistances(int n, int ld, const T* p, T* dist, T* scratch);
 template <typename T>

@@ -11,7 +11,6 @@
 // an anonymous namespace inside it, and the unit calls no inline function or template of a
 // shared header that is not inlined (kernels_isa_symbols_test checks the objects with nm).
 #include <cstring>
-#include <memory>
 
 #include "kernels/internal/isa_units.h"
 
@@ -147,10 +146,18 @@ struct Scratch {
   alignas(kVectorBytes) T matrix[kMaxCopiedMatrix<T>];
 };
 
+// Owns a thread's block (new and delete rather than std::unique_ptr: this unit instantiates no
+// std template, kernels/internal/isa_local.h).
+template <typename T>
+struct ScratchOwner {
+  Scratch<T>* block = new Scratch<T>();
+  ~ScratchOwner() { delete block; }
+};
+
 template <typename T>
 Scratch<T>& ThreadScratch() {
-  thread_local const std::unique_ptr<Scratch<T>> scratch = std::make_unique<Scratch<T>>();
-  return *scratch;
+  thread_local const ScratchOwner<T> owner;
+  return *owner.block;
 }
 
 // Fills the padded column tail of w (in x out, ldw) in the thread's scratch, or returns null

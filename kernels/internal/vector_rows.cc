@@ -21,8 +21,7 @@ void PairDistances(int n, int ld, const T* p, T* dist, T* scratch) {
 template <typename T>
 void AttentionSoftmax(int n, int ld, const T* s, const T* t, int stride, const T* dist, T penalty,
                       T slope, T* alpha, T* scratch) {
-  internal::AttentionSoftmax(n, ld, s, t, stride, dist, penalty, slope, alpha, scratch,
-                             /*reference=*/false);
+  internal::AttentionSoftmax<false>(n, ld, s, t, stride, dist, penalty, slope, alpha, scratch);
 }
 
 #define PACKTREE_INSTANTIATE(T)                               \

@@ -19,7 +19,9 @@ for obj in "$@"; do
   syms=$("$nm" -C --defined-only "$obj") || { echo "FAIL: $nm $obj"; exit 1; }
   # nm types: W/w/V/v weak, u unique global, i indirect function.
   weak=$(printf '%s\n' "$syms" | awk '$2 ~ /^[WwVvui]$/ { $1 = ""; $2 = ""; sub(/^  /, ""); print }')
-  leaks=$(printf '%s\n' "$weak" | grep -v -F "$ns" | grep -v -F "(anonymous namespace)")
+  # DW.ref.__gxx_personality_v0 is a data word (the address of the C++ personality routine).
+  leaks=$(printf '%s\n' "$weak" | grep -v -F "$ns" | grep -v -F "(anonymous namespace)" |
+          grep -v -x -F "DW.ref.__gxx_personality_v0")
   if [ -n "$leaks" ]; then
     echo "FAIL: $obj ($isa) defines shared weak symbols outside $ns:"
     printf '%s\n' "$leaks"
