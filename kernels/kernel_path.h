@@ -50,7 +50,8 @@ StatusOr<Isa> ParseIsa(const std::string& name);
 std::vector<Isa> SupportedIsas();
 // The ISA in use. The first call resolves it: PACKTREE_ISA if set (a value this build or CPU
 // cannot run prints a message naming the variable and exits with status 2, before any kernel
-// runs; kernel_path.cc resolves it during static initialisation), else the widest supported.
+// runs; kernel_path.cc resolves it during static initialisation), else (unset or empty) the
+// widest supported.
 Isa GetIsa();
 inline const char* IsaName() { return IsaName(GetIsa()); }
 // Switches the ISA (tests, benchmarks); an ISA the build or CPU lacks is an error and changes

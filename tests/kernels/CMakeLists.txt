@@ -12,11 +12,16 @@ packtree_add_test(kernels_isa_test SOURCES isa_test.cc DEPS packtree::kernels LA
 
 # The kernel ISA chosen at run time (docs/kernels.md): every kernels program once more per ISA
 # under PACKTREE_ISA. A CPU without the ISA makes the program exit 2 before any test, which
-# ctest reports as skipped. The plain runs above take the CPU's default ISA.
+# ctest reports as skipped. The plain runs above take the CPU's default ISA (a native build has
+# only that one).
 set(kernels_tests kernels_linear_test kernels_sw_gan_test kernels_heads_test kernels_diffusion_test
     kernels_attention_test kernels_fixtures_test kernels_policy_test kernels_library_traps_test
     kernels_isa_test)
+list(LENGTH PACKTREE_KERNEL_ISAS num_isas)
 foreach(isa IN LISTS PACKTREE_KERNEL_ISAS)
+  if(num_isas EQUAL 1)
+    break()
+  endif()
   foreach(t IN LISTS kernels_tests)
     add_test(NAME ${t}_${isa} COMMAND ${t})
     set_tests_properties(${t}_${isa} PROPERTIES LABELS "kernels;isa" SKIP_RETURN_CODE 2
