@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "kernels/internal/attention_rows.h"
 #include "kernels/internal/matmul.h"
 #include "kernels/kernel_path.h"
 #include "kernels/linear.h"
@@ -139,6 +140,43 @@ TEST_F(IsaTest, EverySupportedIsaMatchesTheReferenceAndIsDeterministic) {
           ExpectBitwiseEqual(fast.gemm_tn.data(), again.gemm_tn.data(), fast.gemm_tn.size(),
                              shape + " " + IsaName(isa) + " rerun");
         }
+      }
+    }
+  }
+}
+
+// The SW-GAN attention rows (vector_rows.cc, compiled without FMA contraction) give the
+// baseline's bits on every ISA of a run-time build, and equal the rows sw_gan.cc computes for
+// the reference path's distances.
+TEST_F(IsaTest, AttentionRowsAreTheSameBitsOnEveryIsa) {
+  const std::vector<Isa> isas = SupportedIsas();
+  if (isas.front() == Isa::kNative) GTEST_SKIP() << "a native build has one ISA";
+  for (int n : {1, 5, 16, 17, 40}) {
+    const int ld = (n + 15) / 16 * 16;
+    Rng rng(static_cast<uint64_t>(n));
+    const std::vector<float> pos = RandomVector<float>(3 * static_cast<size_t>(n), rng, 5.0);
+    const std::vector<float> s = RandomVector<float>(n, rng), t = RandomVector<float>(n, rng);
+    std::vector<float> scratch(3 * static_cast<size_t>(ld));
+    std::vector<float> dist0, alpha0;
+    for (Isa isa : isas) {
+      ASSERT_TRUE(SetIsa(isa).ok());
+      std::vector<float> dist(static_cast<size_t>(n) * ld), alpha(dist.size());
+      internal::FastPairDistances(n, ld, pos.data(), dist.data(), scratch.data());
+      internal::FastAttentionSoftmax(n, ld, s.data(), t.data(), 1, dist.data(), 0.3f, 0.2f,
+                                     alpha.data(), scratch.data());
+      const std::string what = std::to_string(n) + " " + IsaName(isa);
+      if (isa == Isa::kBaseline) {
+        std::vector<float> d(dist.size()), a(dist.size());
+        internal::PairDistances(n, ld, pos.data(), d.data(), scratch.data());
+        internal::AttentionSoftmax<false>(n, ld, s.data(), t.data(), 1, d.data(), 0.3f, 0.2f,
+                                          a.data(), scratch.data());
+        ExpectBitwiseEqual(dist.data(), d.data(), d.size(), what + " distances vs sw_gan.cc's");
+        ExpectBitwiseEqual(alpha.data(), a.data(), a.size(), what + " softmax vs sw_gan.cc's");
+        dist0 = dist;
+        alpha0 = alpha;
+      } else {
+        ExpectBitwiseEqual(dist.data(), dist0.data(), dist.size(), what + " distances");
+        ExpectBitwiseEqual(alpha.data(), alpha0.data(), alpha.size(), what + " softmax");
       }
     }
   }
