@@ -26,7 +26,7 @@ void RowMatMulReference(int rows, int in, int out, const T* x, int ldx, const T*
 
 }  // namespace
 
-// One switch per entry point: `ns` is the namespace of GetIsa()'s copy of the unit.
+// Each entry point calls the copy of its unit that GetIsa() names (one switch per call).
 #if defined(PACKTREE_KERNELS_NATIVE)
 #define PACKTREE_ISA_CALL(call) return isa_native::call
 #elif defined(PACKTREE_KERNELS_BASELINE_ONLY)
