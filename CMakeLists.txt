@@ -37,6 +37,15 @@ if(python_option_type STREQUAL "BOOL")  # a build folder from when it was an OFF
 endif()
 set(PACKTREE_BUILD_PYTHON AUTO CACHE STRING "Build the Python module (python/): AUTO, ON or OFF")
 set_property(CACHE PACKTREE_BUILD_PYTHON PROPERTY STRINGS AUTO ON OFF)
+# Data-parallel training over MPI (docs/cluster.md): AUTO builds it when find_package(MPI) finds a
+# C library (Debian: libopenmpi-dev), ON requires it, OFF builds the single-process trainer only.
+set(PACKTREE_MPI AUTO CACHE STRING "Data-parallel training over MPI: AUTO, ON or OFF")
+set_property(CACHE PACKTREE_MPI PROPERTY STRINGS AUTO ON OFF)
+if(PACKTREE_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS C)
+elseif(PACKTREE_MPI STREQUAL "AUTO")
+  find_package(MPI COMPONENTS C)
+endif()
 # OpenCV draws the PNGs: training curves (train/plot.cc) and `packtree render` (tools/render.cc).
 # Without it the trainer skips the curve PNG with a message (the CSV log is still written) and
 # `packtree render` / `packtree plot` fail with a message.

@@ -76,7 +76,7 @@ void EnvBatch::FinishSlot(int32_t b, Workspace& ws) {
   dones_[b] = 1;
   finished_slot_[b] = {episode_id_[b], env.utilization(), env.num_packed(), env.episode_return()};
   const int64_t k = ++episodes_started_[b];
-  status_[b] = ResetSlot(b, b + k * options_.batch_size, ws);
+  status_[b] = ResetSlot(b, options_.first_episode_id + b + k * options_.batch_size, ws);
 }
 
 void EnvBatch::GenerateSlot(int32_t b, Workspace& ws) {
@@ -148,7 +148,7 @@ Status EnvBatch::Reset() {
         episodes_started_[b] = 0;
         dones_[b] = 0;
         rewards_[b] = 0.0f;
-        status_[b] = ResetSlot(b, b, ws);
+        status_[b] = ResetSlot(b, options_.first_episode_id + b, ws);
       },
       /*affinity=*/false);
   PACKTREE_RETURN_IF_ERROR(CollectStatus());
@@ -286,7 +286,8 @@ Status EnvBatch::RestoreSlots(const std::vector<int64_t>& episode_count,
   const size_t per_step = placements ? 6 : 1;
   for (int32_t b = 0; b < size(); ++b) {
     episodes_started_[b] = episode_count[b];
-    PACKTREE_RETURN_IF_ERROR(ResetSlot(b, b + episode_count[b] * size(), ws));
+    PACKTREE_RETURN_IF_ERROR(
+        ResetSlot(b, options_.first_episode_id + b + episode_count[b] * size(), ws));
     const size_t steps = actions[b].size() / per_step;
     for (size_t k = 0; k < steps; ++k) {
       const int32_t* a = actions[b].data() + k * per_step;

@@ -55,6 +55,9 @@ struct EnvBatchOptions {
   // Columns per candidate row of the observation (model::kCandFeatures, or
   // kCandFeaturesWithOrigin for a network with the diffusion proposer).
   int32_t cand_features = model::kCandFeatures;
+  // Added to every episode id (slot b's k-th episode is first_episode_id + b + k * B): a batch
+  // that plays episodes [first, first + B) of a larger set, e.g. a rank's share of a validation.
+  int64_t first_episode_id = 0;
 };
 
 // Work done on each slot inside Step's parallel loop, just before the slot steps (it sees the

@@ -13,6 +13,7 @@
 #include "tools/cli_common.h"
 #include "tools/commands.h"
 #include "train/config.h"
+#include "train/distributed.h"
 #include "train/plot.h"
 #include "train/trainer.h"
 
@@ -58,10 +59,19 @@ int RunTrain(const TrainCliOptions& o) {
   StatusOr<Setting> setting = config.ResolveSetting();
   if (!setting.ok()) return Fail(setting.status());
 
+  // Under mpirun / srun: the job's ranks (docs/cluster.md); rank 0 alone prints and writes the
+  // log, checkpoints and results. A launcher asking for several ranks on a build without MPI
+  // fails here, naming the build option.
+  StatusOr<std::unique_ptr<train::Communicator>> comm =
+      train::MakeCommunicator(config.mpi_timeout_s);
+  if (!comm.ok()) return Fail(comm.status());
+  const int rank = (*comm)->rank(), ranks = (*comm)->size();
   std::signal(SIGINT, OnSigint);
+  // Ranks other than 0 draw no bar: quiet and not a terminal.
   Progress bar("train " + config.setting,
                config.steps > 0 ? config.steps : static_cast<int64_t>(config.minutes * 60));
   train::TrainOptions options;
+  options.comm = comm->get();
   options.out_dir = o.out;
   options.resume = o.resume;
   options.stop = &g_stop;
@@ -75,6 +85,7 @@ int RunTrain(const TrainCliOptions& o) {
   };
   const bool proposer = config.diffusion_samples > 0;
   options.on_progress = [&](const train::TrainProgress& p) {
+    if (rank != 0) return;
     bar.Update(by_time ? static_cast<int64_t>(p.wall_seconds) : p.env_steps);
     // The proposer's share of feasible samples, of new leaves among them, of decisions taken.
     const std::string proposals =
@@ -93,8 +104,19 @@ int RunTrain(const TrainCliOptions& o) {
                   std::to_string(static_cast<int>(p.steps_per_second)) + " steps/s" + proposals);
   };
   StatusOr<train::TrainResult> result = train::Train(config, options);
+  if (!result.ok() && ranks > 1) {
+    // The other ranks may wait in a collective: end the whole job now.
+    std::fprintf(stderr, "packtree: rank %d: %s\n", rank, result.status().ToString().c_str());
+    (*comm)->Abort(1);
+  }
+  comm->reset();  // MPI_Finalize: every rank is done with the others
+  if (rank != 0) return result.ok() ? (result->interrupted ? 130 : 0) : Fail(result.status());
   bar.Finish();
   if (!result.ok()) return Fail(result.status());
+  if (ranks > 1)
+    std::printf("%d ranks x %d threads: %.1f s in gradient reductions (rank 0), %.1f MB reduced\n",
+                ranks, config.threads, result->last.reduce_seconds,
+                result->last.reduce_bytes / 1e6);
   const train::TrainProgress& p = result->last;
   // "other": checkpoints, the log and the replay flush between the timed phases.
   const double other = p.wall_seconds - p.split_since_seconds - p.rollout_seconds -

@@ -51,6 +51,8 @@ void ForEachField(TrainConfig& c, F f) {
   f("replay_every", c.replay_every);
   f("replay_max_transitions", c.replay_max_transitions);
   f("threads", c.threads);
+  f("checksum_every", c.checksum_every);
+  f("mpi_timeout_s", c.mpi_timeout_s);
 }
 
 using model::internal::FromJsonValue;
@@ -122,6 +124,8 @@ Status TrainConfig::Validate() const {
   if (checkpoint_every <= 0) return bad("checkpoint_every", "must be positive");
   if (replay_every < 0 || replay_max_transitions < 0) return bad("replay_every", "must be >= 0");
   if (steps < 0 || minutes < 0) return bad("steps", "budget must be >= 0");
+  if (checksum_every < 0) return bad("checksum_every", "must be >= 0 (0: never)");
+  if (!(mpi_timeout_s > 0)) return bad("mpi_timeout_s", "must be positive (seconds)");
   StatusOr<Setting> resolved = ResolveSetting();
   if (!resolved.ok()) return resolved.status();
   if (resolved->scheme == CandidateScheme::kNone) {  // the diffusion-only arm (docs/diffusion.md)

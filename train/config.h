@@ -71,6 +71,11 @@ struct TrainConfig : model::ModelConfig {
   int32_t replay_every = 1;
   int64_t replay_max_transitions = 200000;
   int32_t threads = 0;  // 0: all cores
+  // Data-parallel runs over MPI (docs/cluster.md; no effect on one rank): the ranks compare a
+  // checksum of their parameters every checksum_every updates (0: never), and a collective that
+  // does not complete within mpi_timeout_s seconds (a rank died or hangs) aborts the job.
+  int32_t checksum_every = 10;
+  double mpi_timeout_s = 300.0;
 
   // Applies one key=value (a TrainConfig field, or "setting.<key>" for a Setting override).
   Status Apply(const std::string& key_value);

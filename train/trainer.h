@@ -11,6 +11,7 @@
 
 #include "core/status.h"
 #include "train/config.h"
+#include "train/distributed.h"
 
 namespace packtree::train {
 
@@ -29,6 +30,10 @@ struct TrainProgress {
   double diffusion_loss = 0, proposal_feasible = 0, proposal_novel = 0, proposal_picked = 0;
   bool proposals_joined = false;
   double rollout_seconds = 0, update_seconds = 0, validation_seconds = 0;  // cumulative
+  // Data-parallel runs (cumulative, this process): the wall time in the gradient reductions and
+  // the gradient bytes reduced (the buffer size, once per minibatch).
+  double reduce_seconds = 0;
+  int64_t reduce_bytes = 0;
   // The split above covers the wall time from this second on: 0, or the resume point of a
   // checkpoint written before checkpoints kept the split.
   double split_since_seconds = 0;
@@ -48,6 +53,11 @@ struct TrainOptions {
   std::string resume;                       // checkpoint to resume from ("" = fresh)
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and exit cleanly
   std::function<void(const TrainProgress&)> on_progress;  // after every update
+  // The ranks of a data-parallel run (docs/cluster.md); null: the single process. Every rank calls
+  // Train with the same config; num_envs and minibatch are the global figures, split evenly. Rank
+  // 0 alone writes the log, the curve and the checkpoints; each rank writes its replay file
+  // replay_rank<R>.h5 (replay.h5 on one rank).
+  Communicator* comm = nullptr;
 };
 
 StatusOr<TrainResult> Train(const TrainConfig& config, const TrainOptions& options);

@@ -69,7 +69,7 @@ double Trainer::DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int3
   for (int32_t i = 0; i < k; ++i) {
     NormalizePlacement(bin, replay_->placement()[idx[i]], lane.x0.data() + int64_t{i} * D);
     // One generator per (run, update, epoch, transition): independent of the lane and thread.
-    Rng r(EpisodeSeed(config_.seed ^ kDiffusionNoiseStream, progress_.updates * 64 + epoch_),
+    Rng r(EpisodeSeed(env_seed_ ^ kDiffusionNoiseStream, progress_.updates * 64 + epoch_),
           static_cast<uint64_t>(idx[i]));
     lane.t[i] = 1 + static_cast<int>(r.Below(static_cast<uint64_t>(steps)));
     for (int j = 0; j < D; ++j) lane.noise[int64_t{i} * D + j] = static_cast<float>(r.Normal());

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 
 #include "core/proposal.h"
 #include "train/internal/trainer_impl.h"
@@ -25,7 +26,7 @@ int32_t SampleRow(const float* log_probs, int32_t n, double u) {
 }  // namespace
 
 Status Trainer::Rollout() {
-  const int32_t n = config_.num_envs;
+  const int32_t n = local_envs_;
   const bool bc = heuristic_ && progress_.updates < config_.warm_updates;
   replay_->Clear();
   proposal_counts_ = {};
@@ -37,7 +38,7 @@ Status Trainer::Rollout() {
       // runs again, with the updated parameters.
       DecisionForward(env_->observation(), values_.data());
     } else {
-      PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true,
+      PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, env_seed_, /*test_when_closed=*/true,
                                               &proposal_counts_, /*rollout=*/true));
     }
     decision_ready_ = false;
@@ -62,7 +63,7 @@ Status Trainer::Rollout() {
       heuristic_actions_[b] = -1;
       if (bc) {
         const Environment& env = env_->BindWorkspace(b, heuristic_ws_.get());
-        Rng hr(config_.seed + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
+        Rng hr(env_seed_ + static_cast<uint64_t>(env_->episode_id(b)), env.item_index());
         // A heuristic placement outside the candidates gives this step no imitation label (-1).
         const StatusOr<int32_t> a =
             CandidateIndex(heuristic_->Decide(env, hr), env.candidates(), heuristic_->name());
@@ -82,16 +83,19 @@ Status Trainer::Rollout() {
   // first (its proposals, and the ends they reveal mark the last steps done), and its second pass
   // gives the values.
   if (diffusion_only_) {
-    PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, config_.seed, /*test_when_closed=*/true,
+    PACKTREE_RETURN_IF_ERROR(DecisionPasses(*env_, env_seed_, /*test_when_closed=*/true,
                                             &proposal_counts_, /*rollout=*/true));
     std::copy_n(values_.begin(), n, last_values_.begin());
     decision_ready_ = true;
   } else {
     DecisionForward(env_->observation(), last_values_.data());
   }
-  progress_.env_steps += int64_t{n} * config_.horizon;
+  progress_.env_steps += int64_t{config_.num_envs} * config_.horizon;  // over every rank
   if (proposer_) {
-    const ProposalCounts& c = proposal_counts_;
+    ProposalCounts c = proposal_counts_;  // over every rank
+    int64_t sums[] = {c.sampled, c.feasible, c.novel, c.decisions, c.picked};
+    SumOverRanks(sums, "proposal counts");
+    c = {sums[0], sums[1], sums[2], sums[3], sums[4]};
     progress_.proposal_feasible = c.sampled > 0 ? static_cast<double>(c.feasible) / c.sampled : 0;
     progress_.proposal_novel = c.feasible > 0 ? static_cast<double>(c.novel) / c.feasible : 0;
     progress_.proposal_picked = c.decisions > 0 ? static_cast<double>(c.picked) / c.decisions : 0;
@@ -106,7 +110,7 @@ Status Trainer::Rollout() {
 }
 
 void Trainer::ComputeAdvantages() {
-  const int32_t n = config_.num_envs, T = config_.horizon;
+  const int32_t n = local_envs_, T = config_.horizon;
   const auto& value = replay_->value();
   const auto& reward = replay_->reward();
   const auto& done = replay_->done();
@@ -123,13 +127,16 @@ void Trainer::ComputeAdvantages() {
       next_value = value[i];
     }
   }
-  // Normalise the advantages over the iteration.
-  const int64_t m = int64_t{n} * T;
+  // Normalise the advantages over the iteration, with the mean and deviation over every rank
+  // (each rank's sums, added in the fixed order of Communicator::AllReduceSum).
+  const int64_t m = int64_t{n} * T, global_m = m * ranks_;
   double mean = 0, var = 0;
   for (int64_t i = 0; i < m; ++i) mean += advantages_[i];
-  mean /= m;
+  SumOverRanks(std::span<double>(&mean, 1), "advantage mean");
+  mean /= global_m;
   for (int64_t i = 0; i < m; ++i) var += (advantages_[i] - mean) * (advantages_[i] - mean);
-  const double inv = 1.0 / (std::sqrt(var / m) + 1e-8);
+  SumOverRanks(std::span<double>(&var, 1), "advantage deviation");
+  const double inv = 1.0 / (std::sqrt(var / global_m) + 1e-8);
   for (int64_t i = 0; i < m; ++i)
     advantages_[i] = static_cast<float>((advantages_[i] - mean) * inv);
 }
@@ -137,8 +144,7 @@ void Trainer::ComputeAdvantages() {
 void Trainer::RecordFinished() {
   for (const auto& f : env_->TakeFinished()) {
     finished_utilization_.push_back(f.utilization);
-    replay_->AddEpisode(
-        {f.episode_id, config_.seed, f.utilization, f.num_packed, f.episode_return});
+    replay_->AddEpisode({f.episode_id, env_seed_, f.utilization, f.num_packed, f.episode_return});
     ++episodes_;
   }
 }
@@ -208,10 +214,12 @@ void Trainer::DecisionForward(const model::BatchObservation& obs, float* values,
 }
 
 StatusOr<double> Trainer::Validate() {
-  const int32_t v = config_.val_sequences;
+  // This rank's share: episodes [val_first_, val_first_ + val_count_) of the validation set.
+  const int32_t v = val_count_;
   rollout::EnvBatchOptions eo;
   eo.batch_size = v;
   eo.seed = config_.val_seed;
+  eo.first_episode_id = val_first_;
   eo.cand_features = act_model_->spec().cand_features;
   rollout::EnvBatch val(setting_, eo);
   PACKTREE_RETURN_IF_ERROR(val.Reset());
@@ -226,15 +234,27 @@ StatusOr<double> Trainer::Validate() {
       actions_[b] = model::GreedyCandidate(log_probs_.data() + obs.cand_offsets[b],
                                            obs.cand_offsets[b + 1] - obs.cand_offsets[b]);
     PACKTREE_RETURN_IF_ERROR(val.Step(actions_.data()));
-    for (const auto& f : val.TakeFinished())
-      if (f.episode_id < v && uti[f.episode_id] < 0) {
-        uti[f.episode_id] = f.utilization;
+    for (const auto& f : val.TakeFinished()) {
+      const int64_t k = f.episode_id - val_first_;
+      if (k < v && uti[k] < 0) {
+        uti[k] = f.utilization;
         --remaining;
       }
+    }
   }
+  // Every rank's utilizations in episode order, summed in that order: the single process's mean.
+  std::vector<std::string> shares;
+  PACKTREE_RETURN_IF_ERROR(comm_.AllGatherBytes(
+      std::string(reinterpret_cast<const char*>(uti.data()), uti.size() * sizeof(double)), &shares,
+      "validation"));
   double mean = 0;
-  for (double u : uti) mean += u;
-  return mean / v;
+  for (const std::string& share : shares)
+    for (size_t i = 0; i + sizeof(double) <= share.size(); i += sizeof(double)) {
+      double u;
+      std::memcpy(&u, share.data() + i, sizeof u);
+      mean += u;
+    }
+  return mean / config_.val_sequences;
 }
 
 }  // namespace packtree::train::internal

@@ -1,5 +1,6 @@
 // The trainer's persistent state: checkpoints (save and resume, docs/checkpoint_format.md) and the
 // CSV training log (restored on a resume).
+#include <cstring>
 #include <fstream>
 
 #include "core/formats.h"
@@ -21,14 +22,14 @@ Status Trainer::SaveTo(const std::string& path) {
   c.adam_step = adam_->step();
   c.env_steps = progress_.env_steps;
   c.updates = progress_.updates;
-  c.episodes = episodes_;
+  c.episodes = episodes_;  // summed over the ranks below
   c.best_validation = progress_.best_validation;
   uint64_t s[4];
   rng_.GetState(s);
   c.rng_state.assign(s, s + 4);
   // Slots: the episode count k of each and the actions of its current episode, so a resume
   // rebuilds every in-flight episode exactly; then the wall time and its split.
-  const int32_t n = config_.num_envs;
+  const int32_t n = local_envs_;
   for (int32_t b = 0; b < n; ++b) c.slot_episodes.push_back((env_->episode_id(b) - b) / n);
   c.slot_actions = slot_actions_;
   if (decision_ready_) {  // scheme none: the next decision's leaves are already admitted
@@ -49,6 +50,8 @@ Status Trainer::SaveTo(const std::string& path) {
   c.validation_ms = ms(progress_.validation_seconds);
   c.split_since_ms = ms(progress_.split_since_seconds);
   c.proposals_from_update = proposals_from_update_;
+  PACKTREE_RETURN_IF_ERROR(GatherRankState(&c));
+  if (!writer()) return Status::Ok();
   return SaveCheckpoint(path, c);
 }
 
@@ -65,9 +68,15 @@ Status Trainer::Resume(const std::string& path) {
   progress_.env_steps = c.env_steps;
   progress_.updates = c.updates;
   progress_.best_validation = c.best_validation;
-  episodes_ = c.episodes;
-  if (c.rng_state.size() != 4) return DataLoss(path + ": generator state missing");
-  rng_.SetState(c.rng_state.data());
+  episodes_ = rank_ == 0 ? c.episodes : 0;  // the sum over the ranks stays c.episodes
+  if (c.rng_state.size() % 4 != 0 || c.rng_state.empty())
+    return DataLoss(path + ": generator state missing");
+  // One generator per rank (GatherRankState).
+  if (c.rng_state.size() != 4 * static_cast<size_t>(ranks_))
+    return InvalidArgument(path + ": written by a run of " +
+                           std::to_string(c.rng_state.size() / 4) + " rank(s), this run has " +
+                           std::to_string(ranks_) + ": resume with the same rank count");
+  rng_.SetState(c.rng_state.data() + 4 * rank_);
   const int32_t n = config_.num_envs;
   if (c.slot_episodes.empty())
     return InvalidArgument(path + ": holds no rollout state (not written by packtree train)");
@@ -75,7 +84,12 @@ Status Trainer::Resume(const std::string& path) {
     return InvalidArgument(path + ": written with num_envs " +
                            std::to_string(c.slot_episodes.size()) + ", the config asks for " +
                            std::to_string(n));
-  slot_actions_ = c.slot_actions;
+  // This rank's slots: global slots [rank * local_envs_, (rank + 1) * local_envs_).
+  const auto first = static_cast<size_t>(rank_) * local_envs_;
+  c.slot_episodes = std::vector<int64_t>(c.slot_episodes.begin() + first,
+                                         c.slot_episodes.begin() + first + local_envs_);
+  slot_actions_.assign(c.slot_actions.begin() + first,
+                       c.slot_actions.begin() + first + local_envs_);
   elapsed_before_ = c.wall_ms / 1000.0;
   // A resume that is already past its budget runs no update; it reports the checkpoint's state.
   progress_.wall_seconds = elapsed_before_;
@@ -98,6 +112,55 @@ Status Trainer::Resume(const std::string& path) {
         decision_ready_ = true;
         break;
       }
+  return Status::Ok();
+}
+
+// A data-parallel checkpoint holds every rank's rollout state in rank order: the slots as the
+// global slots r * local_envs + b, the generators as rng_state[4 r .. 4 r + 4), and the episode
+// count summed. One rank: the checkpoint is the single process's.
+Status Trainer::GatherRankState(Checkpoint* c) {
+  if (ranks_ == 1) return Status::Ok();
+  std::string mine;
+  const auto put = [&mine](const void* data, size_t bytes) {
+    mine.append(static_cast<const char*>(data), bytes);
+  };
+  put(c->rng_state.data(), c->rng_state.size() * sizeof(uint64_t));
+  put(&c->episodes, sizeof c->episodes);
+  for (int32_t b = 0; b < local_envs_; ++b) {
+    const int64_t count = static_cast<int64_t>(c->slot_actions[b].size());
+    put(&c->slot_episodes[b], sizeof(int64_t));
+    put(&count, sizeof count);
+    put(c->slot_actions[b].data(), count * sizeof(int32_t));
+  }
+  std::vector<std::string> all;
+  PACKTREE_RETURN_IF_ERROR(comm_.AllGatherBytes(mine, &all, "checkpoint state"));
+  c->rng_state.clear();
+  c->slot_episodes.clear();
+  c->slot_actions.clear();
+  c->episodes = 0;
+  for (const std::string& part : all) {
+    size_t at = 0;
+    const auto get = [&](void* out, size_t bytes) {
+      PACKTREE_CHECK(at + bytes <= part.size());
+      std::memcpy(out, part.data() + at, bytes);
+      at += bytes;
+    };
+    uint64_t state[4];
+    get(state, sizeof state);
+    c->rng_state.insert(c->rng_state.end(), state, state + 4);
+    int64_t episodes = 0;
+    get(&episodes, sizeof episodes);
+    c->episodes += episodes;
+    for (int32_t b = 0; b < local_envs_; ++b) {
+      int64_t k = 0, count = 0;
+      get(&k, sizeof k);
+      get(&count, sizeof count);
+      std::vector<int32_t> actions(static_cast<size_t>(count));
+      get(actions.data(), count * sizeof(int32_t));
+      c->slot_episodes.push_back(k);
+      c->slot_actions.push_back(std::move(actions));
+    }
+  }
   return Status::Ok();
 }
 

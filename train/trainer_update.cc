@@ -34,7 +34,9 @@ void ReduceChunks(std::vector<std::vector<float>>& buffers, int32_t n, int64_t n
 void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_t>& batch,
                             int32_t c0, int32_t k, double bc_coef, const kernels::PpoConfig& ppo) {
   const bool a2c = config_.algorithm == "a2c";
-  const int32_t total = static_cast<int32_t>(batch.size());
+  // The minibatch over every rank: the ranks' minibatches have the same size (ShuffledMinibatches
+  // of equal replay buffers and equal shares of the minibatch).
+  const int32_t total = static_cast<int32_t>(batch.size()) * ranks_;
   Lane& lane = lanes_[lane_id];
   PolicyModel& model = *lane.model;
   model::BatchObservation& obs = lane.obs;
@@ -81,7 +83,7 @@ void Trainer::ChunkGradient(int lane_id, int32_t chunk, const std::vector<int64_
 void Trainer::Update() {
   const bool a2c = config_.algorithm == "a2c";
   const int epochs = a2c ? 1 : config_.epochs;
-  const int32_t mb = a2c ? static_cast<int32_t>(replay_->size()) : config_.minibatch;
+  const int32_t mb = a2c ? static_cast<int32_t>(replay_->size()) : config_.minibatch / ranks_;
   const double bc_coef =
       heuristic_ && progress_.updates < config_.warm_updates
           ? config_.bc_coef * (1.0 - static_cast<double>(progress_.updates) / config_.warm_updates)
@@ -110,6 +112,16 @@ void Trainer::Update() {
         }
       });
       ReduceChunks(chunk_grads_, chunks, act_model_->store().size());
+      // Every rank's minibatch sum, in the fixed order over the ranks: the same step everywhere.
+      if (ranks_ > 1) {
+        const auto t0 = Clock::now();
+        std::vector<float>& g = chunk_grads_[0];
+        const Status st =
+            comm_.AllReduceSum(std::span<float>(g.data(), act_model_->store().size()), "gradient");
+        if (!st.ok()) Fatal(st);
+        progress_.reduce_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+        progress_.reduce_bytes += static_cast<int64_t>(act_model_->store().size() * sizeof(float));
+      }
       adam_->Step(params, chunk_grads_[0].data());
       for (int32_t c = 0; c < chunks; ++c) {
         sum_pl += chunk_stats_[c].pl;
@@ -121,6 +133,10 @@ void Trainer::Update() {
       count += total;
     }
   }
+  double sums[] = {sum_pl, sum_vl, sum_ent, sum_kl, sum_dl};
+  SumOverRanks(sums, "loss statistics");
+  sum_pl = sums[0], sum_vl = sums[1], sum_ent = sums[2], sum_kl = sums[3], sum_dl = sums[4];
+  count *= ranks_;
   progress_.policy_loss = sum_pl / count;
   progress_.value_loss = sum_vl / count;
   progress_.entropy = sum_ent / count;

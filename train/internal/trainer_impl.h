@@ -5,6 +5,7 @@
 //   trainer_state.cc   checkpoints (save, resume) and the training log
 //   trainer_diffusion.cc the diffusion proposer: sampling, projection and admission of proposals
 //                      for a batch, and the denoiser's loss gradient
+//   distributed_trainer.cc the data-parallel parts: sums over the ranks, checksum, fault hooks
 #pragma once
 
 #include <oneapi/tbb/task_arena.h>
@@ -13,6 +14,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -53,6 +55,14 @@ constexpr uint64_t kTrainerStream = 0x7a11;
 constexpr uint64_t kInitStream = 0x1417;
 // The denoiser's training noise: one generator per (run seed, update, epoch, transition).
 constexpr uint64_t kDiffusionNoiseStream = 0xd1ff;
+// Rank r > 0 of a data-parallel run: its trainer stream is kTrainerStream + r * kRankStreamStep
+// and its episodes are seeded RankSeed(seed, r) (rank 0 keeps the run's seed and stream, so one
+// rank is exactly the single process).
+constexpr uint64_t kRankStreamStep = uint64_t{1} << 32;
+constexpr uint64_t kRankSeedStream = 0x4a4e;
+inline uint64_t RankSeed(uint64_t seed, int rank) {
+  return rank == 0 ? seed : Rng(seed, kRankSeedStream + static_cast<uint64_t>(rank)).NextU64();
+}
 
 // Counts of one iteration's proposals (the log's proposal columns).
 struct ProposalCounts {
@@ -71,8 +81,15 @@ class Trainer {
   struct Lane;
 
  public:
-  Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o)
-      : config_(c), setting_(s), options_(o), rng_(c.seed, kTrainerStream) {}
+  Trainer(const TrainConfig& c, const Setting& s, const TrainOptions& o, Communicator& comm)
+      : config_(c),
+        setting_(s),
+        options_(o),
+        comm_(comm),
+        rank_(comm.rank()),
+        ranks_(comm.size()),
+        env_seed_(RankSeed(c.seed, comm.rank())),
+        rng_(c.seed, kTrainerStream + static_cast<uint64_t>(comm.rank()) * kRankStreamStep) {}
 
   StatusOr<TrainResult> Run();
 
@@ -124,10 +141,27 @@ class Trainer {
   // curve and the last validation from them, so the log and the PNG cover the whole run.
   Status RestoreLog(const std::string& path);
   Status WriteLogRow();
+  // The data-parallel parts (no-ops on one rank): the figures summed over the ranks, the
+  // parameter checksum, and the test-only fault injection (docs/cluster.md).
+  void SumOverRanks(std::span<double> values, const char* what);
+  void SumOverRanks(std::span<int64_t> values, const char* what);
+  Status CheckParameters();
+  // Rank 0's checkpoint `c` gets every rank's rollout state (slots, generators, episode count).
+  Status GatherRankState(Checkpoint* c);
+  void InjectFault();
+  // A transport failure inside a step that cannot return a Status: prints it, ends every rank.
+  [[noreturn]] void Fatal(const Status& status);
+  // Rank 0 writes (log, curve, checkpoints); the others skip those steps.
+  bool writer() const { return rank_ == 0; }
 
   TrainConfig config_;
   Setting setting_;
   TrainOptions options_;
+  Communicator& comm_;
+  const int rank_, ranks_;
+  const uint64_t env_seed_;                // this rank's episode seed (RankSeed)
+  int32_t local_envs_ = 0;                 // num_envs / ranks
+  int32_t val_first_ = 0, val_count_ = 0;  // this rank's validation episodes
   Rng rng_;
   int threads_ = 1;
   // All parallel work of the run (rollout, gathers, gradients) runs in this arena, so the thread
