@@ -27,3 +27,13 @@ packtree_add_test(train_model_migration_test SOURCES model_migration_test.cc DEP
 # The diffusion proposer in the trainer: gate, determinism, resume, checkpoint, replay.
 packtree_add_test(train_diffusion_trainer_test SOURCES diffusion_trainer_test.cc
   DEPS packtree::train LABELS train)
+
+# Data-parallel training under mpirun, 1 and 2 ranks (docs/cluster.md): needs the MPI build.
+if(MPI_C_FOUND AND TARGET packtree)
+  packtree_add_test(train_mpi_train_test SOURCES mpi_train_test.cc DEPS packtree::train
+    LABELS mpi)
+  target_compile_definitions(train_mpi_train_test PRIVATE
+    PACKTREE_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(train_mpi_train_test packtree)
+  set_tests_properties(train_mpi_train_test PROPERTIES TIMEOUT 300)
+endif()
