@@ -2,6 +2,7 @@
 // (docs/replay_format.md). Output depends only on the file's content.
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -24,6 +25,9 @@ namespace {
 
 struct ReplayOptions {
   std::string file, out;
+  // inspect / verify: the set (several files, or a folder: its replay*.h5, e.g. the
+  // replay_rank<R>.h5 of a data-parallel run, docs/cluster.md); `file` is each in turn.
+  std::vector<std::string> files;
   int64_t episode = -1;
   int64_t step = -1;  // render: the decision at this step, with its leaves
   bool json = false;
@@ -150,7 +154,8 @@ int InspectEpisode(const ReplayOptions& o, const train::ReplayData& d) {
   return 0;
 }
 
-int Inspect(const ReplayOptions& o) {
+// json_out (non-null): the --json object goes there instead of stdout.
+int Inspect(const ReplayOptions& o, nlohmann::json* json_out = nullptr) {
   StatusOr<train::ReplayData> data = train::ReadReplay(o.file);
   if (!data.ok()) return Fail(data.status());
   const train::ReplayData& d = *data;
@@ -185,7 +190,10 @@ int Inspect(const ReplayOptions& o) {
     j["num_packed"] = ToJson(dp);
     j["return"] = ToJson(dr);
     j["config"] = config.is_discarded() ? nlohmann::json(d.config_json) : config;
-    std::printf("%s\n", j.dump(2).c_str());
+    if (json_out != nullptr)
+      *json_out = std::move(j);
+    else
+      std::printf("%s\n", j.dump(2).c_str());
     return 0;
   }
   std::printf("replay %s\n", o.file.c_str());
@@ -291,6 +299,55 @@ int Render(const ReplayOptions& o) {
 #endif
 }
 
+// The files of the set: each argument as given, a folder as its replay*.h5 in name order.
+StatusOr<std::vector<std::string>> ReplaySet(const std::vector<std::string>& args) {
+  std::vector<std::string> files;
+  for (const std::string& a : args) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(a, ec)) {
+      files.push_back(a);
+      continue;
+    }
+    std::vector<std::string> found;
+    for (const auto& e : std::filesystem::directory_iterator(a, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("replay", 0) == 0 && e.path().extension() == ".h5")
+        found.push_back(e.path().string());
+    }
+    if (ec) return IoError(a + ": cannot list the folder: " + ec.message());
+    if (found.empty()) return NotFound(a + ": no replay*.h5 in this folder");
+    std::sort(found.begin(), found.end());
+    files.insert(files.end(), found.begin(), found.end());
+  }
+  return files;
+}
+
+// Inspect or Verify on every file of the set: all are run, the exit code is the first failure's.
+// inspect --json prints one object for one file, an array for several.
+int OnSet(const ReplayOptions& o, bool verify) {
+  StatusOr<std::vector<std::string>> files = ReplaySet(o.files);
+  if (!files.ok()) return Fail(files.status());
+  if (o.episode >= 0 && files->size() != 1)
+    return Fail(
+        InvalidArgument("replay inspect --episode: give one file (episode ids are per "
+                        "file; each rank numbers its own)"));
+  const bool array = !verify && o.json && files->size() > 1;
+  nlohmann::json all = nlohmann::json::array();
+  int code = 0;
+  for (const std::string& f : *files) {
+    ReplayOptions one = o;
+    one.file = f;
+    nlohmann::json j;
+    const int c = verify ? Verify(one) : Inspect(one, array ? &j : nullptr);
+    if (array && c == 0) all.push_back(std::move(j));
+    if (code == 0) code = c;
+  }
+  if (array) std::printf("%s\n", all.dump(2).c_str());
+  if (verify && files->size() > 1)
+    std::printf("%zu replay files: %s\n", files->size(), code == 0 ? "all OK" : "NOT all OK");
+  return code;
+}
+
 }  // namespace
 
 void AddReplayCommand(CLI::App& app, std::function<int()>& run) {
@@ -299,15 +356,17 @@ void AddReplayCommand(CLI::App& app, std::function<int()>& run) {
   auto o = std::make_shared<ReplayOptions>();
 
   auto* inspect = replay->add_subcommand("inspect", "Summary of a replay file, or one episode");
-  inspect->add_option("file", o->file, "Replay file (HDF5)")->required();
+  inspect->add_option("files", o->files, "Replay files (HDF5), or folders of replay*.h5")
+      ->required();
   inspect->add_option("--episode", o->episode, "Show this episode's transitions");
   inspect->add_flag("--json", o->json, "Machine-readable output");
-  inspect->callback([o, &run] { run = [o] { return Inspect(*o); }; });
+  inspect->callback([o, &run] { run = [o] { return OnSet(*o, false); }; });
 
   auto* verify = replay->add_subcommand(
       "verify", "Re-simulate every stored episode with the core environment and compare");
-  verify->add_option("file", o->file, "Replay file (HDF5)")->required();
-  verify->callback([o, &run] { run = [o] { return Verify(*o); }; });
+  verify->add_option("files", o->files, "Replay files (HDF5), or folders of replay*.h5")
+      ->required();
+  verify->callback([o, &run] { run = [o] { return OnSet(*o, true); }; });
 
   auto* render = replay->add_subcommand("render", "Picture of one stored episode (PNG)");
   render->add_option("file", o->file, "Replay file (HDF5)")->required();

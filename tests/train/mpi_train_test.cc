@@ -113,6 +113,14 @@ TEST(MpiTrain, TwoRanksRerunBitIdenticalAndWritePerRankFiles) {
   for (const char* f : {"/replay_rank0.h5", "/replay_rank1.h5", "/train_log.csv"})
     EXPECT_TRUE(std::filesystem::exists(a + f)) << f;
   EXPECT_FALSE(std::filesystem::exists(a + "/replay.h5"));
+  // Each rank's file is valid alone, and `packtree replay verify FOLDER` takes the set.
+  const std::string verify = std::string(std::getenv("PACKTREE_BINARY_DIR")) +
+                             "/tools/packtree replay verify " + a + " > " + a + ".verify 2>&1";
+  EXPECT_EQ(std::system(verify.c_str()), 0);
+  std::ifstream in(a + ".verify");
+  std::stringstream verified;
+  verified << in.rdbuf();
+  EXPECT_NE(verified.str().find("2 replay files: all OK"), std::string::npos) << verified.str();
   // Two ranks play other episodes than one process (each rank its own seed): not the same run.
   ASSERT_EQ(Train(0, single).exit_code, 0);
   EXPECT_NE(LoadCheckpoint(a + "/checkpoint_last.h5")->params,
