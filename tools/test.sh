@@ -2,9 +2,10 @@
 # Set up, build and run every test (docs/reliability.md). Every build uses -Werror
 # (PACKTREE_WERROR: no compiler warning, GCC or clang):
 #   1. Release build, the whole suite (labels core, kernels, python,
-#      rollout, train, tools, cli, fuzz, stress; the stress run is bounded by
+#      rollout, train, tools, cli, fuzz, stress, mpi; the stress run is bounded by
 #      PACKTREE_STRESS_STEPS, default 1,000,000 steps here);
-#   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress`;
+#   2. AddressSanitizer + UndefinedBehaviorSanitizer build, the whole suite except `stress` and
+#      `mpi` (OpenMPI's own allocations at exit fail LSan);
 #   3. ThreadSanitizer build, the rollout and train tests and those labelled threads (the fake UR
 #      controller's server thread) on one CPU (the HDF5 writer thread and other std::threads;
 #      oneTBB is not instrumented, see docs/reliability.md);
@@ -49,9 +50,11 @@ asan() {
         -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-asan -j"$jobs"
   # tests/lsan.supp: HDF5's own strdup'd strings (H5MM_xstrdup), kept past exit by the library.
+  # Not the mpi label: OpenMPI's MPI_Init + MPI_Finalize alone leave ~120 kB in ~3,300
+  # allocations that LSan reports (Debian's OpenMPI 4.1.4, 2 ranks); the Release stage runs them.
   cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
     LSAN_OPTIONS="suppressions=$PWD/../tests/lsan.supp" \
-    ctest --output-on-failure -j"$jobs" --timeout 1800 -LE stress
+    ctest --output-on-failure -j"$jobs" --timeout 1800 -LE '^(stress|mpi)$'
 }
 
 tsan() {
