@@ -28,6 +28,10 @@ packtree_add_test(train_model_migration_test SOURCES model_migration_test.cc DEP
 packtree_add_test(train_diffusion_trainer_test SOURCES diffusion_trainer_test.cc
   DEPS packtree::train LABELS train)
 
+# The Communicator's fixed-order sum over in-process ranks against the serial tree (no MPI needed).
+packtree_add_test(train_mpi_communicator_test SOURCES mpi_communicator_test.cc DEPS packtree::train
+  LABELS train)
+
 # Data-parallel training under mpirun, 1 and 2 ranks (docs/cluster.md): needs the MPI build.
 if(MPI_C_FOUND AND TARGET packtree)
   packtree_add_test(train_mpi_train_test SOURCES mpi_train_test.cc DEPS packtree::train
