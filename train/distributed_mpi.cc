@@ -18,6 +18,12 @@ namespace {
 
 constexpr int kArrivalTag = 0x5a1;
 
+std::string Seconds(double s) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", s);
+  return text;
+}
+
 class Mpi final : public Communicator {
  public:
   explicit Mpi(double timeout_s) : timeout_s_(timeout_s) {
@@ -140,7 +146,7 @@ class Mpi final : public Communicator {
     std::string message = "packtree: rank " + std::to_string(rank_) + ": the collective '" + what +
                           "' (#" + std::to_string(seq_) + ") did not complete within " +
                           std::to_string(static_cast<int>(waited)) +
-                          " s (mpi_timeout_s = " + std::to_string(timeout_s_) + "): ";
+                          " s (mpi_timeout_s = " + Seconds(timeout_s_) + "): ";
     if (rank_ != 0)
       message += "a rank died or hangs (rank 0 names it unless it is rank 0 itself)";
     else if (!missing.empty())
