@@ -34,6 +34,10 @@ void OnSigint(int) {
   std::signal(SIGINT, SIG_DFL);
 }
 
+// SIGUSR1 (mpirun forwards it to every rank; Slurm: #SBATCH --signal=USR1@120): the same stop as
+// the first Ctrl-C, decided over the ranks, without the message.
+void OnStopSignal(int) { g_stop.store(true); }
+
 struct TrainCliOptions {
   std::string setting, config_file, out = "runs/train", resume;
   std::vector<std::string> sets;
@@ -67,6 +71,7 @@ int RunTrain(const TrainCliOptions& o) {
   if (!comm.ok()) return Fail(comm.status());
   const int rank = (*comm)->rank(), ranks = (*comm)->size();
   std::signal(SIGINT, OnSigint);
+  std::signal(SIGUSR1, OnStopSignal);
   // Ranks other than 0 draw no bar: quiet and not a terminal.
   Progress bar("train " + config.setting,
                config.steps > 0 ? config.steps : static_cast<int64_t>(config.minutes * 60));

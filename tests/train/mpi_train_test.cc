@@ -127,6 +127,21 @@ TEST(MpiTrain, TwoRanksRerunBitIdenticalAndWritePerRankFiles) {
             LoadCheckpoint(single + "/checkpoint_last.h5")->params);
 }
 
+TEST(MpiTrain, DiffusionProposerTwoRanksRerunBitIdentical) {
+  // The denoiser's gradient goes through the same sums; diffusion_join 0 lets the proposals join
+  // after the warm start, so the gate (global proposal counts) is on the path too.
+  const std::string a = Dir("mpi_diffusion_a"), b = Dir("mpi_diffusion_b");
+  const std::string proposer = "--set diffusion_samples=4 --set diffusion_join=0";
+  const RunResult ra = Train(2, a, proposer);
+  ASSERT_EQ(ra.exit_code, 0) << ra.output;
+  ASSERT_EQ(Train(2, b, proposer).exit_code, 0);
+  ExpectSameTraining(a, b);
+  std::ifstream log(a + "/train_log.csv");
+  std::string line, last;
+  while (std::getline(log, line)) last = line;
+  EXPECT_EQ(last.substr(last.size() - 2), ",1") << last;  // proposals_joined
+}
+
 TEST(MpiTrain, TwoRanksResumeBitIdentical) {
   const std::string whole = Dir("mpi_resume_whole"), part = Dir("mpi_resume_part");
   ASSERT_EQ(Train(2, whole).exit_code, 0);
