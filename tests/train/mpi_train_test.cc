@@ -104,12 +104,16 @@ TEST(MpiTrain, OneRankIsTheSingleProcess) {
   EXPECT_TRUE(std::filesystem::exists(one + "/replay.h5"));
 }
 
-TEST(MpiTrain, TwoRanksRerunBitIdenticalAndWritePerRankFiles) {
+TEST(MpiTrain, TwoRanksRerunBitIdenticalWithAnyThreadsAndWritePerRankFiles) {
   const std::string a = Dir("mpi_two_a"), b = Dir("mpi_two_b"), single = Dir("mpi_two_single");
   const RunResult ra = Train(2, a);
   ASSERT_EQ(ra.exit_code, 0) << ra.output;  // checksum_every = 1: same parameters on both ranks
   ASSERT_EQ(Train(2, b).exit_code, 0);
   ExpectSameTraining(a, b);
+  // Each rank's threads do not change a bit either (the fixed chunks inside a rank).
+  const std::string c = Dir("mpi_two_threads");
+  ASSERT_EQ(Train(2, c, "--set threads=2").exit_code, 0);
+  ExpectSameTraining(a, c);
   for (const char* f : {"/replay_rank0.h5", "/replay_rank1.h5", "/train_log.csv"})
     EXPECT_TRUE(std::filesystem::exists(a + f)) << f;
   EXPECT_FALSE(std::filesystem::exists(a + "/replay.h5"));
