@@ -10,6 +10,7 @@
 
 #include "core/evaluate.h"
 #include "core/item_source.h"
+#include "kernels/kernel_path.h"
 #include "tools/cli_common.h"
 #include "tools/commands.h"
 #include "train/config.h"
@@ -70,6 +71,11 @@ int RunTrain(const TrainCliOptions& o) {
       train::MakeCommunicator(config.mpi_timeout_s);
   if (!comm.ok()) return Fail(comm.status());
   const int rank = (*comm)->rank(), ranks = (*comm)->size();
+  // The kernels' instruction set (kernels/kernel_path.h): every rank of a job must run the same
+  // one for identical parameters (the checksum stops a job whose ranks drift apart).
+  if (rank == 0)
+    std::fprintf(stderr, "train %s: %d rank(s) x %d thread(s), kernels %s\n",
+                 config.setting.c_str(), ranks, config.threads, kernels::IsaName());
   std::signal(SIGINT, OnSigint);
   std::signal(SIGUSR1, OnStopSignal);
   // Ranks other than 0 draw no bar: quiet and not a terminal.
