@@ -74,8 +74,9 @@ int RunTrain(const TrainCliOptions& o) {
   // The kernels' instruction set (kernels/kernel_path.h): every rank of a job must run the same
   // one for identical parameters (the checksum stops a job whose ranks drift apart).
   if (rank == 0)
-    std::fprintf(stderr, "train %s: %d rank(s) x %d thread(s), kernels %s\n",
-                 config.setting.c_str(), ranks, config.threads, kernels::IsaName());
+    std::fprintf(
+        stderr, "train %s: %d rank(s) x %s thread(s), kernels %s\n", config.setting.c_str(), ranks,
+        config.threads > 0 ? std::to_string(config.threads).c_str() : "all", kernels::IsaName());
   std::signal(SIGINT, OnSigint);
   std::signal(SIGUSR1, OnStopSignal);
   // Ranks other than 0 draw no bar: quiet and not a terminal.
