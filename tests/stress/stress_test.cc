@@ -115,10 +115,12 @@ class ComboRun {
     // Complete schemes: FC at stride 1 (docs/candidates.md), and under stability none also EMS,
     // EV and CP (asserted by core_conformance_test and docs/testing.md). EP under stability none
     // is not complete: the stress run found endings with a feasible non-extreme-point position
-    // left (docs/reliability.md); they are counted, not failed.
-    complete_ =
-        (setting_.scheme == CandidateScheme::kFc && setting_.fc_stride == 1) ||
-        (setting_.stability == StabilityRule::kNone && setting_.scheme != CandidateScheme::kEp);
+    // left (docs/reliability.md); they are counted, not failed. The gripper rule (cell-s1) breaks
+    // completeness like a stability rule does: room for the fingers may lie between two corners
+    // (the stress run found such endings under EMS and CP); counted, not failed.
+    complete_ = (setting_.scheme == CandidateScheme::kFc && setting_.fc_stride == 1) ||
+                (setting_.stability == StabilityRule::kNone && !setting_.gripper.on() &&
+                 setting_.scheme != CandidateScheme::kEp);
     count_incomplete_ = !complete_ && setting_.stability == StabilityRule::kNone;
     const double bin_volume = static_cast<double>(setting_.BinVolume());
 

@@ -16,6 +16,13 @@ check "cell" "$bin" cell --bundle "$tmp/b.h5" --robot fake --containers 2 --boxe
 check "eval" "$bin" eval --setting cell-s1 --policy "$src/models/pct-s1.h5" \
   --sequences "$tmp/items.csv" --seed 1 --dump "$tmp/eval.csv"
 check "cell placements == eval --dump" cmp "$tmp/a.csv" "$tmp/eval.csv"
+check "render from the cell log" "$bin" render --cell-log "$tmp/a.jsonl" --seq 0 --seq 1 \
+  --out "$tmp/cell.png"
+check "... a PNG" test -s "$tmp/cell.png"
+expect_fail "no sequence (container) with seq = 7" render --cell-log "$tmp/a.jsonl" --seq 7 \
+  --out "$tmp/never.png"
+expect_fail "give one of --placements and --cell-log" render --cell-log "$tmp/a.jsonl" \
+  --placements "$tmp/a.csv" --seq 0 --out "$tmp/never.png"
 # The same run paused after 7 boxes and resumed: the same placements.
 check "paused" "$bin" cell --bundle "$tmp/b.h5" --robot fake --containers 2 --boxes 30 \
   --max-placements 7 --log "$tmp/b.jsonl" --placements "$tmp/b.csv"
