@@ -1,7 +1,6 @@
 // `packtree cell`: the online packing loop of the robot cell (deploy/cell/cell.h, docs/deploy.md).
-#include <sys/stat.h>
-
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -27,11 +26,6 @@ struct CellCliOptions {
   std::vector<double> nudge;  // synthetic camera: placement, dx_mm, dy_mm
   bool dry_run = false, resume = false;
 };
-
-bool IsDirectory(const std::string& path) {
-  struct stat st;
-  return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
-}
 
 int RunCellCommand(const CellCliOptions& o) {
   StatusOr<std::unique_ptr<deploy::Runtime>> rt = deploy::Runtime::Open(o.bundle);
@@ -75,7 +69,7 @@ int RunCellCommand(const CellCliOptions& o) {
       po.nudge_mm[1] = o.nudge[2];
     }
     source = std::make_unique<cell::SyntheticCamera>(items, po);
-  } else if (IsDirectory(o.camera)) {
+  } else if (std::filesystem::is_directory(o.camera)) {
     const std::string f =
         o.tool_from_camera.empty() ? o.camera + "/tool_from_camera.json" : o.tool_from_camera;
     StatusOr<vision::Transform> t = vision::ReadTransformJson(f, "tool_from_camera");
@@ -91,8 +85,7 @@ int RunCellCommand(const CellCliOptions& o) {
     return Fail(InvalidArgument("--nudge: only the synthetic camera moves boxes"));
   std::unique_ptr<cell::RecordingCamera> recorder;
   if (!o.record.empty()) {
-    if (!IsDirectory(o.record) && ::mkdir(o.record.c_str(), 0755) != 0)
-      return Fail(IoError("--record " + o.record + ": cannot create the folder"));
+    if (Status st = MakeFolder(o.record, "--record"); !st.ok()) return Fail(st);
     recorder = std::make_unique<cell::RecordingCamera>(*source, o.record);
   }
   cell::Camera& camera = recorder ? static_cast<cell::Camera&>(*recorder) : *source;

@@ -17,6 +17,9 @@ namespace packtree::cli {
 // Prints "packtree: <message>" to stderr and returns exit code 1.
 int Fail(const Status& status);
 
+// Creates the folder `path` (and its parents) unless it exists; the error names `option`.
+Status MakeFolder(const std::string& path, const std::string& option);
+
 // The named setting with every --set key=value override applied: packtree::ResolveSetting
 // (core/setting.h), found from this namespace unqualified.
 

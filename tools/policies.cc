@@ -1,6 +1,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <filesystem>
 
 #include "tools/cli_common.h"
 
@@ -9,6 +10,14 @@ namespace packtree::cli {
 int Fail(const Status& status) {
   std::fprintf(stderr, "packtree: %s\n", status.message().c_str());
   return 1;
+}
+
+Status MakeFolder(const std::string& path, const std::string& option) {
+  std::error_code ec;
+  std::filesystem::create_directories(path, ec);
+  if (ec || !std::filesystem::is_directory(path, ec))
+    return IoError(option + " " + path + ": cannot create the folder");
+  return Status::Ok();
 }
 
 Progress::Progress(std::string label, int64_t total)

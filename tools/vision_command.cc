@@ -11,8 +11,6 @@
 #include "tools/cli_common.h"
 #include "tools/commands.h"
 #ifdef PACKTREE_HAVE_VISION
-#include <sys/stat.h>
-
 #include "deploy/vision/accuracy.h"
 #include "deploy/vision/handeye.h"
 #include "deploy/vision/synthetic.h"
@@ -169,9 +167,7 @@ int RunHandEyeDemo(const HandEyeOptions& o) {
   using namespace packtree::deploy::vision;
   StatusOr<ChessboardSpec> board = BoardOf(o);
   if (!board.ok()) return Fail(board.status());
-  struct stat st;
-  if (::stat(o.out.c_str(), &st) != 0 && ::mkdir(o.out.c_str(), 0755) != 0)
-    return Fail(IoError("--out " + o.out + ": cannot create the folder"));
+  if (Status st = MakeFolder(o.out, "--out"); !st.ok()) return Fail(st);
   const Intrinsics in = D435Intrinsics(640, 480);
   const Transform truth = ExampleToolFromCamera();
   Status w = WriteHandEyeCaptures(

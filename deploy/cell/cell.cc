@@ -21,10 +21,14 @@ vision::Vec3 TopCentre(const vision::SyntheticScene& scene, const vision::Synthe
   return scene.base_from_plane.Apply({b.x, b.y, b.bottom + b.h});
 }
 
-std::string Padded(const char* stem, int k) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%s_%04d", stem, k);
-  return text;
+// `tool` moved at right angles to `up` so that the camera it carries (tool_from_camera) is where
+// the tool was, at the tool's height: a capture pose with the camera above a point.
+vision::Transform WithCameraAt(vision::Transform tool, const vision::Transform& tool_from_camera,
+                               const vision::Vec3& up) {
+  vision::Vec3 d = tool.t - (tool * tool_from_camera).t;
+  d = d - Dot(d, up) * up;
+  tool.t = tool.t + d;
+  return tool;
 }
 
 }  // namespace
@@ -45,9 +49,9 @@ SyntheticCamera::SyntheticCamera(std::vector<Size3> items, const SyntheticPickOp
   scene_.base_from_plane = vision::Transform::Identity();
   scene_.base_from_plane.t = c;
   // The tool looks down from capture_height_m, shifted so that the camera is above the centre.
-  base_from_tool_ = vision::DownwardToolPose({c.x, c.y, c.z + options_.capture_height_m}, 0);
-  const vision::Vec3 cam = (base_from_tool_ * tool_from_camera_).t;
-  base_from_tool_.t = base_from_tool_.t + vision::Vec3{c.x - cam.x, c.y - cam.y, 0};
+  base_from_tool_ =
+      WithCameraAt(vision::DownwardToolPose({c.x, c.y, c.z + options_.capture_height_m}, 0),
+                   tool_from_camera_, {0, 0, 1});
   Refill();
 }
 
@@ -143,7 +147,7 @@ StatusOr<std::unique_ptr<DirectoryCamera>> DirectoryCamera::Open(
 
 StatusOr<vision::DepthImage> DirectoryCamera::Read(const std::string& stem,
                                                    vision::CaptureContext* context) {
-  const std::string png = dir_ + "/" + stem + ".png", json = dir_ + "/" + stem + ".json";
+  const std::string png = stem + ".png", json = stem + ".json";
   StatusOr<vision::Transform> pose = vision::ReadTransformJson(json, "base_from_tool");
   if (!pose.ok()) return pose.status();
   StatusOr<vision::DepthImage> image = vision::ReadDepthPng(png, intrinsics_);
@@ -154,13 +158,13 @@ StatusOr<vision::DepthImage> DirectoryCamera::Read(const std::string& stem,
 }
 
 StatusOr<vision::DepthImage> DirectoryCamera::Capture(vision::CaptureContext* context) {
-  return Read(Padded("pick", removed_), context);
+  return Read(vision::CaptureStem(dir_, "pick", removed_), context);
 }
 
 StatusOr<vision::DepthImage> DirectoryCamera::CaptureContainer(int, const vision::Transform&,
                                                                const vision::Transform&,
                                                                vision::CaptureContext* context) {
-  return Read(Padded("container", placements_ - 1), context);
+  return Read(vision::CaptureStem(dir_, "container", placements_ - 1), context);
 }
 
 Status RecordingCamera::Write(const std::string& stem, const vision::DepthImage& image,
@@ -173,14 +177,14 @@ Status RecordingCamera::Write(const std::string& stem, const vision::DepthImage&
         "the camera's calibration of the recorded session"));
     wrote_intrinsics_ = true;
   }
-  PACKTREE_RETURN_IF_ERROR(vision::WriteDepthPng(dir_ + "/" + stem + ".png", image));
-  return vision::WriteTransformJson(dir_ + "/" + stem + ".json", "base_from_tool",
-                                    context.base_from_tool);
+  PACKTREE_RETURN_IF_ERROR(vision::WriteDepthPng(stem + ".png", image));
+  return vision::WriteTransformJson(stem + ".json", "base_from_tool", context.base_from_tool);
 }
 
 StatusOr<vision::DepthImage> RecordingCamera::Capture(vision::CaptureContext* context) {
   StatusOr<vision::DepthImage> image = inner_.Capture(context);
-  if (image.ok()) PACKTREE_RETURN_IF_ERROR(Write(Padded("pick", removed_), *image, *context));
+  if (image.ok())
+    PACKTREE_RETURN_IF_ERROR(Write(vision::CaptureStem(dir_, "pick", removed_), *image, *context));
   return image;
 }
 
@@ -200,7 +204,8 @@ StatusOr<vision::DepthImage> RecordingCamera::CaptureContainer(
   StatusOr<vision::DepthImage> image =
       inner_.CaptureContainer(container, base_from_tool, base_from_container, context);
   if (image.ok())
-    PACKTREE_RETURN_IF_ERROR(Write(Padded("container", placements_ - 1), *image, *context));
+    PACKTREE_RETURN_IF_ERROR(
+        Write(vision::CaptureStem(dir_, "container", placements_ - 1), *image, *context));
   return image;
 }
 
@@ -285,14 +290,9 @@ vision::Transform ViewPose(const robot::CellConfig& c, const robot::ContainerFra
   robot::Transform down;
   down.r = robot::ToolDownRotation(frame.base_from_container.r, 0);
   vision::Transform tool = ToVision(down);
-  tool.t = centre + (height_mm / 1000.0) * bc.ApplyLinear({0, 0, 1});
-  // Shift the tool so that the camera, not the tool, is over the centre (at the same height).
-  const vision::Vec3 cam = (tool * tool_from_camera).t;
   const vision::Vec3 up = bc.ApplyLinear({0, 0, 1});
-  vision::Vec3 d = tool.t - cam;
-  d = d - Dot(d, up) * up;
-  tool.t = tool.t + d;
-  return tool;
+  tool.t = centre + (height_mm / 1000.0) * up;
+  return WithCameraAt(tool, tool_from_camera, up);
 }
 
 // The packing state's heights over the container's cells (x-major, grid units).

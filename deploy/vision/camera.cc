@@ -1,6 +1,7 @@
 #include "deploy/vision/camera.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -248,6 +249,12 @@ Status WriteDepthPng(const std::string& path, const DepthImage& image) {
   const Intrinsics& in = image.intrinsics;
   return WritePng(
       path, cv::Mat(in.height, in.width, CV_16UC1, const_cast<uint16_t*>(image.depth.data())));
+}
+
+std::string CaptureStem(const std::string& dir, const std::string& stem, int64_t k) {
+  char index[24];
+  std::snprintf(index, sizeof index, "_%04lld", static_cast<long long>(k));
+  return dir + "/" + stem + index;
 }
 
 StatusOr<GrayImage> ReadGrayPng(const std::string& path) {

@@ -105,6 +105,10 @@ Status WriteTransformJson(const std::string& path, const std::string& field, con
 // 16-bit PNG depth images (the DIR camera and the demos), the intrinsics kept elsewhere.
 StatusOr<DepthImage> ReadDepthPng(const std::string& path, const Intrinsics& in);
 Status WriteDepthPng(const std::string& path, const DepthImage& image);
+// "DIR/STEM_0007": the k-th capture of a folder (the cell's pick_ / container_, the hand-eye
+// board_), k zero-padded to 4 digits; add ".png" / ".json".
+std::string CaptureStem(const std::string& dir, const std::string& stem, int64_t k);
+
 // 8-bit gray PNG images (the hand-eye board captures); a colour image is converted to gray.
 StatusOr<GrayImage> ReadGrayPng(const std::string& path);
 Status WriteGrayPng(const std::string& path, const GrayImage& image);

@@ -143,11 +143,6 @@ Status WriteHandEyeResult(const std::string& path, const HandEyeResult& result) 
 }
 
 namespace {
-std::string CaptureStem(const std::string& dir, size_t k) {
-  char name[32];
-  std::snprintf(name, sizeof name, "/board_%04zu", k);
-  return dir + name;
-}
 bool Exists(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (f) std::fclose(f);
@@ -158,7 +153,7 @@ bool Exists(const std::string& path) {
 StatusOr<std::vector<HandEyeSample>> ReadHandEyeCaptures(const std::string& dir) {
   std::vector<HandEyeSample> samples;
   for (size_t k = 0;; ++k) {
-    const std::string stem = CaptureStem(dir, k);
+    const std::string stem = CaptureStem(dir, "board", static_cast<int64_t>(k));
     if (!Exists(stem + ".png")) break;
     HandEyeSample s;
     StatusOr<GrayImage> image = ReadGrayPng(stem + ".png");
@@ -176,7 +171,7 @@ StatusOr<std::vector<HandEyeSample>> ReadHandEyeCaptures(const std::string& dir)
 
 Status WriteHandEyeCaptures(const std::string& dir, const std::vector<HandEyeSample>& samples) {
   for (size_t k = 0; k < samples.size(); ++k) {
-    const std::string stem = CaptureStem(dir, k);
+    const std::string stem = CaptureStem(dir, "board", static_cast<int64_t>(k));
     PACKTREE_RETURN_IF_ERROR(WriteGrayPng(stem + ".png", samples[k].image));
     PACKTREE_RETURN_IF_ERROR(
         WriteTransformJson(stem + ".json", "base_from_tool", samples[k].base_from_tool));
