@@ -1,7 +1,7 @@
 find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
-add_executable(packtree packtree_main.cc eval.cc policies.cc bench.cc train_command.cc
+add_executable(packtree packtree_main.cc eval.cc policies.cc bench.cc bench_allreduce.cc train_command.cc
                         render_command.cc replay_command.cc physics_command.cc)
 target_link_libraries(packtree PRIVATE packtree::core packtree::rollout packtree::train TBB::tbb CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_include_directories(packtree PRIVATE ${PROJECT_SOURCE_DIR})

@@ -378,6 +378,7 @@ void AddBenchCommand(CLI::App& app, std::function<int()>& run) {
       return arena.execute([&] { return BenchDecide(*d); });
     };
   });
+  AddBenchAllReduceCommand(*bench, run);
 }
 
 }  // namespace packtree::cli

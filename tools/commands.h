@@ -29,6 +29,8 @@ int RunDataset(const DatasetOptions& options);
 
 void AddSettingsCommand(CLI::App& app, std::function<int()>& run);
 void AddBenchCommand(CLI::App& app, std::function<int()>& run);
+// `packtree bench allreduce` (tools/bench_allreduce.cc), under AddBenchCommand's `bench`.
+void AddBenchAllReduceCommand(CLI::App& bench, std::function<int()>& run);
 void AddReplayCommand(CLI::App&, std::function<int()>&);
 void AddTrainCommand(CLI::App& app, std::function<int()>& run);
 void AddPlotCommand(CLI::App& app, std::function<int()>& run);

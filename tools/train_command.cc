@@ -75,8 +75,13 @@ int RunTrain(const TrainCliOptions& o) {
   // one for identical parameters (the checksum stops a job whose ranks drift apart).
   if (rank == 0)
     std::fprintf(
-        stderr, "train %s: %d rank(s) x %s thread(s), kernels %s\n", config.setting.c_str(), ranks,
-        config.threads > 0 ? std::to_string(config.threads).c_str() : "all", kernels::IsaName());
+        stderr, "train %s: %d rank(s) x %s thread(s), kernels %s%s\n", config.setting.c_str(),
+        ranks, config.threads > 0 ? std::to_string(config.threads).c_str() : "all",
+        kernels::IsaName(),
+        ranks > 1
+            ? (std::string(", reduction ") + train::ReductionName((*comm)->EffectiveReduction()))
+                  .c_str()
+            : "");
   std::signal(SIGINT, OnSigint);
   std::signal(SIGUSR1, OnStopSignal);
   // Ranks other than 0 draw no bar: quiet and not a terminal.

@@ -20,6 +20,14 @@ class SingleProcess final : public Communicator {
     *from = to;
     return Status::Ok();
   }
+  Status ExchangeBytes(int partner, std::string_view send, std::span<char> recv, int,
+                       const char* what) override {
+    if (partner != 0 || send.size() != recv.size())
+      return DataLoss(std::string(what) + ": the single process exchanged with rank " +
+                      std::to_string(partner));
+    if (!send.empty()) std::memcpy(recv.data(), send.data(), send.size());
+    return Status::Ok();
+  }
   [[noreturn]] void Abort(int code) override { std::exit(code); }
 };
 
@@ -28,12 +36,11 @@ std::string ToBytes(const T* data, int64_t n) {
   return std::string(reinterpret_cast<const char*>(data), static_cast<size_t>(n) * sizeof(T));
 }
 
-// The fixed-order sum (distributed.h): each rank owns the segment [SegmentBegin(n, r),
+// The all-to-all algorithm (distributed.h): each rank owns the segment [SegmentBegin(n, r),
 // SegmentBegin(n, r + 1)) and sums it over the ranks along the aligned pairwise tree.
 template <typename T>
-Status FixedOrderSum(Communicator& comm, std::span<T> data, const char* what) {
+Status AllToAllSum(Communicator& comm, std::span<T> data, const char* what) {
   const int n_ranks = comm.size(), me = comm.rank();
-  if (n_ranks == 1) return Status::Ok();
   const int64_t n = static_cast<int64_t>(data.size());
   std::vector<std::string> to(n_ranks), from;
   for (int r = 0; r < n_ranks; ++r) {
@@ -63,6 +70,73 @@ Status FixedOrderSum(Communicator& comm, std::span<T> data, const char* what) {
                       std::to_string(sums[r].size()) + " bytes, expected " +
                       std::to_string((re - rb) * sizeof(T)));
     if (re > rb) std::memcpy(data.data() + rb, sums[r].data(), sums[r].size());
+  }
+  return Status::Ok();
+}
+
+// The halving algorithm (distributed.h), for a power-of-two number of ranks. Round k pairs rank r
+// with r ^ 2^k; the range splits at its middle, the lower rank of the pair keeps the lower half.
+template <typename T>
+Status HalvingSum(Communicator& comm, std::span<T> data, const char* what) {
+  const int n_ranks = comm.size(), me = comm.rank();
+  struct Split {
+    int64_t lo, mid, hi;
+    bool lower;
+  };
+  std::vector<Split> splits;
+  std::vector<T> incoming;
+  int64_t lo = 0, hi = static_cast<int64_t>(data.size());
+  int round = 0;
+  auto bytes = [&](int64_t b, int64_t e) {
+    return std::string_view(reinterpret_cast<const char*>(data.data() + b),
+                            static_cast<size_t>(e - b) * sizeof(T));
+  };
+  for (int d = 1; d < n_ranks; d *= 2, ++round) {
+    const Split s{lo, lo + (hi - lo) / 2, hi, (me & d) == 0};
+    const int64_t keep_b = s.lower ? s.lo : s.mid, keep_e = s.lower ? s.mid : s.hi;
+    incoming.resize(static_cast<size_t>(keep_e - keep_b));
+    PACKTREE_RETURN_IF_ERROR(comm.ExchangeBytes(
+        me ^ d, s.lower ? bytes(s.mid, s.hi) : bytes(s.lo, s.mid),
+        std::span<char>(reinterpret_cast<char*>(incoming.data()), incoming.size() * sizeof(T)),
+        round, what));
+    // The tree adds the higher group's partial sum to the lower group's.
+    for (int64_t i = keep_b; i < keep_e; ++i)
+      data[i] = s.lower ? data[i] + incoming[i - keep_b] : incoming[i - keep_b] + data[i];
+    splits.push_back(s);
+    lo = keep_b;
+    hi = keep_e;
+  }
+  for (int d = n_ranks / 2; d >= 1; d /= 2, ++round) {
+    const Split s = splits.back();
+    splits.pop_back();
+    const int64_t other_b = s.lower ? s.mid : s.lo, other_e = s.lower ? s.hi : s.mid;
+    PACKTREE_RETURN_IF_ERROR(
+        comm.ExchangeBytes(me ^ d, bytes(lo, hi),
+                           std::span<char>(reinterpret_cast<char*>(data.data() + other_b),
+                                           static_cast<size_t>(other_e - other_b) * sizeof(T)),
+                           round, what));
+    lo = s.lo;
+    hi = s.hi;
+  }
+  return Status::Ok();
+}
+
+template <typename T>
+Status FixedOrderSum(Communicator& comm, std::span<T> data, const char* what) {
+  const int n_ranks = comm.size();
+  if (n_ranks == 1) return Status::Ok();
+  switch (comm.EffectiveReduction()) {
+    case Communicator::Reduction::kAuto:
+      break;
+    case Communicator::Reduction::kHalving:
+      if ((n_ranks & (n_ranks - 1)) != 0)
+        return InvalidArgument(std::string(what) +
+                               ": the halving reduction needs a power-of-two "
+                               "number of ranks, the job has " +
+                               std::to_string(n_ranks) + " (PACKTREE_REDUCTION=auto or alltoall)");
+      return HalvingSum(comm, data, what);
+    case Communicator::Reduction::kAllToAll:
+      return AllToAllSum(comm, data, what);
   }
   return Status::Ok();
 }
@@ -131,9 +205,37 @@ StatusOr<std::unique_ptr<Communicator>> MakeMpiCommunicator(double) {
 }  // namespace internal
 #endif
 
+const char* ReductionName(Communicator::Reduction r) {
+  switch (r) {
+    case Communicator::Reduction::kAuto:
+      return "auto";
+    case Communicator::Reduction::kHalving:
+      return "halving";
+    case Communicator::Reduction::kAllToAll:
+      return "alltoall";
+  }
+  return "?";
+}
+
+StatusOr<Communicator::Reduction> ReductionFromEnvironment() {
+  const char* v = std::getenv("PACKTREE_REDUCTION");
+  if (v == nullptr || *v == '\0') return Communicator::Reduction::kAuto;
+  for (auto r : {Communicator::Reduction::kAuto, Communicator::Reduction::kHalving,
+                 Communicator::Reduction::kAllToAll})
+    if (std::string(v) == ReductionName(r)) return r;
+  return InvalidArgument("PACKTREE_REDUCTION=" + std::string(v) +
+                         ": expected auto, halving or alltoall");
+}
+
 StatusOr<std::unique_ptr<Communicator>> MakeCommunicator(double timeout_s) {
+  StatusOr<Communicator::Reduction> reduction = ReductionFromEnvironment();
+  if (!reduction.ok()) return reduction.status();
   const int launched = LaunchedRanks();
-  if (launched > 0 && MpiAvailable()) return internal::MakeMpiCommunicator(timeout_s);
+  if (launched > 0 && MpiAvailable()) {
+    StatusOr<std::unique_ptr<Communicator>> comm = internal::MakeMpiCommunicator(timeout_s);
+    if (comm.ok() && *comm) (*comm)->set_reduction(*reduction);
+    return comm;
+  }
   if (launched > 1)
     return FailedPrecondition(
         "the launcher started " + std::to_string(launched) +

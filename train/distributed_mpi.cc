@@ -10,6 +10,7 @@
 #include <chrono>
 #include <climits>
 #include <cstdio>
+#include <cstring>
 
 #include "train/distributed.h"
 
@@ -17,6 +18,7 @@ namespace packtree::train {
 namespace {
 
 constexpr int kArrivalTag = 0x5a1;
+constexpr int kExchangeTag = 0x5a2;
 
 std::string Seconds(double s) {
   char text[32];
@@ -48,13 +50,13 @@ class Mpi final : public Communicator {
     std::vector<long long> counts(size_);
     MPI_Request request;
     MPI_Iallgather(&bytes, 1, MPI_LONG_LONG, counts.data(), 1, MPI_LONG_LONG, data_, &request);
-    Wait(&request, what);
+    Wait(&request, 1, MPI_STATUSES_IGNORE, what);
     std::vector<int> icounts(size_), displs(size_);
     PACKTREE_RETURN_IF_ERROR(Layout(counts, &icounts, &displs, what));
     std::string buffer(static_cast<size_t>(displs.back()) + icounts.back(), '\0');
     MPI_Iallgatherv(mine.data(), static_cast<int>(mine.size()), MPI_BYTE, buffer.data(),
                     icounts.data(), displs.data(), MPI_BYTE, data_, &request);
-    Wait(&request, what);
+    Wait(&request, 1, MPI_STATUSES_IGNORE, what);
     all->resize(size_);
     for (int r = 0; r < size_; ++r) (*all)[r] = buffer.substr(displs[r], icounts[r]);
     return Status::Ok();
@@ -67,7 +69,7 @@ class Mpi final : public Communicator {
     MPI_Request request;
     MPI_Ialltoall(send_counts.data(), 1, MPI_LONG_LONG, recv_counts.data(), 1, MPI_LONG_LONG, data_,
                   &request);
-    Wait(&request, what);
+    Wait(&request, 1, MPI_STATUSES_IGNORE, what);
     std::vector<int> sc(size_), sd(size_), rc(size_), rd(size_);
     PACKTREE_RETURN_IF_ERROR(Layout(send_counts, &sc, &sd, what));
     PACKTREE_RETURN_IF_ERROR(Layout(recv_counts, &rc, &rd, what));
@@ -76,9 +78,32 @@ class Mpi final : public Communicator {
     std::string recv(static_cast<size_t>(rd.back()) + rc.back(), '\0');
     MPI_Ialltoallv(send.data(), sc.data(), sd.data(), MPI_BYTE, recv.data(), rc.data(), rd.data(),
                    MPI_BYTE, data_, &request);
-    Wait(&request, what);
+    Wait(&request, 1, MPI_STATUSES_IGNORE, what);
     from->resize(size_);
     for (int r = 0; r < size_; ++r) (*from)[r] = recv.substr(rd[r], rc[r]);
+    return Status::Ok();
+  }
+
+  Status ExchangeBytes(int partner, std::string_view send, std::span<char> recv, int round,
+                       const char* what) override {
+    if (send.size() > INT_MAX || recv.size() > INT_MAX)
+      return CapacityExceeded(std::string(what) + ": more than 2 GiB in one exchange");
+    // One byte more than expected is room enough to notice a longer message.
+    std::vector<char> landing(recv.size() + 1);
+    MPI_Request requests[2];
+    MPI_Irecv(landing.data(), static_cast<int>(landing.size()), MPI_BYTE, partner, kExchangeTag,
+              data_, &requests[0]);
+    MPI_Isend(send.data(), static_cast<int>(send.size()), MPI_BYTE, partner, kExchangeTag, data_,
+              &requests[1]);
+    MPI_Status statuses[2];
+    Wait(requests, 2, statuses, what, /*notes=*/round == 0, partner);
+    int got = 0;
+    MPI_Get_count(&statuses[0], MPI_BYTE, &got);
+    if (got != static_cast<int>(recv.size()))
+      return DataLoss(std::string(what) + ": rank " + std::to_string(partner) + " sent " +
+                      std::to_string(got) + " bytes in round " + std::to_string(round) +
+                      ", expected " + std::to_string(recv.size()));
+    if (got) std::memcpy(recv.data(), landing.data(), recv.size());
     return Status::Ok();
   }
 
@@ -104,39 +129,41 @@ class Mpi final : public Communicator {
     return Status::Ok();
   }
 
-  // Completes `request` with the watchdog: the arrival notes of collective #seq_ go to rank 0
-  // alongside; past the deadline rank 0 names the ranks whose note is missing, and every rank that
-  // times out aborts the job (exit code 3).
-  void Wait(MPI_Request* request, const char* what) {
+  // Completes `requests` with the watchdog. With `notes`, the arrival notes of collective #seq_
+  // go to rank 0 alongside, and past the deadline rank 0 names the ranks whose note is missing;
+  // without (the later rounds of an exchange, partner >= 0), the message names the partner waited
+  // for. Every rank that times out aborts the job (exit code 3).
+  void Wait(MPI_Request* requests, int count, MPI_Status* statuses, const char* what,
+            bool notes = true, int partner = -1) {
     ++seq_;
     MPI_Request note = MPI_REQUEST_NULL;
-    if (rank_ == 0) {
+    if (notes && rank_ == 0) {
       for (int r = 1; r < size_; ++r)
         MPI_Irecv(&arrived_[r], 1, MPI_LONG_LONG, r, kArrivalTag, notes_, &arrival_requests_[r]);
-    } else {
+    } else if (notes) {
       note_seq_ = seq_;
       MPI_Isend(&note_seq_, 1, MPI_LONG_LONG, 0, kArrivalTag, notes_, &note);
     }
     const auto start = std::chrono::steady_clock::now();
     int done = 0;
     for (;;) {
-      if (!done) MPI_Test(request, &done, MPI_STATUS_IGNORE);
-      int notes_done = 0;
-      if (rank_ == 0)
+      if (!done) MPI_Testall(count, requests, &done, statuses);
+      int notes_done = 1;
+      if (notes && rank_ == 0)
         MPI_Testall(size_ - 1, arrival_requests_.data() + 1, &notes_done, MPI_STATUSES_IGNORE);
-      else
+      else if (notes)
         MPI_Test(&note, &notes_done, MPI_STATUS_IGNORE);
       if (done && notes_done) return;
       const double waited =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (waited > timeout_s_) TimedOut(what, waited);
+      if (waited > timeout_s_) TimedOut(what, waited, notes, partner);
       sched_yield();
     }
   }
 
-  [[noreturn]] void TimedOut(const char* what, double waited) {
+  [[noreturn]] void TimedOut(const char* what, double waited, bool notes, int partner) {
     std::string missing;
-    if (rank_ == 0) {
+    if (notes && rank_ == 0) {
       for (int r = 1; r < size_; ++r) {
         int got = 0;
         MPI_Test(&arrival_requests_[r], &got, MPI_STATUS_IGNORE);
@@ -147,7 +174,10 @@ class Mpi final : public Communicator {
                           "' (#" + std::to_string(seq_) + ") did not complete within " +
                           std::to_string(static_cast<int>(waited)) +
                           " s (mpi_timeout_s = " + Seconds(timeout_s_) + "): ";
-    if (rank_ != 0)
+    if (!notes)
+      message += "the exchange with rank " + std::to_string(partner) +
+                 " did not finish (that rank, or one it waits for, died or hangs)";
+    else if (rank_ != 0)
       message += "a rank died or hangs (rank 0 names it unless it is rank 0 itself)";
     else if (!missing.empty())
       message += "rank(s) " + missing + " never reached it (died or hang)";

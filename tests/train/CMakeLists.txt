@@ -35,6 +35,7 @@ packtree_add_test(train_mpi_communicator_test SOURCES mpi_communicator_test.cc D
 # Data-parallel training under mpirun, 1 and 2 ranks (docs/cluster.md): needs the MPI build.
 if(MPI_C_FOUND AND TARGET packtree)
   packtree_add_test(train_mpi_train_test SOURCES mpi_train_test.cc DEPS packtree::train
+    nlohmann_json::nlohmann_json
     LABELS mpi)
   target_compile_definitions(train_mpi_train_test PRIVATE
     PACKTREE_MPIEXEC="${MPIEXEC_EXECUTABLE}")

@@ -1,9 +1,10 @@
 // Communicator (train/distributed.h) without MPI: the single process, and the fixed-order sum over
 // N in-process "ranks" (threads exchanging bytes through shared mailboxes) against its reference
-// twin, the serial pairwise tree over the ranks' buffers.
+// twin, the serial pairwise tree over the ranks' buffers, under both reduction algorithms.
 #include <gtest/gtest.h>
 
 #include <barrier>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <thread>
@@ -41,7 +42,19 @@ class ThreadRank final : public Communicator {
     m_.sync.arrive_and_wait();
     return Status::Ok();
   }
+  Status ExchangeBytes(int partner, std::string_view send, std::span<char> recv, int,
+                       const char*) override {
+    ++exchanges;
+    m_.boxes[rank_][partner] = std::string(send);
+    m_.sync.arrive_and_wait();
+    const std::string& got = m_.boxes[partner][rank_];
+    Status status = got.size() == recv.size() ? Status::Ok() : DataLoss("wrong size");
+    if (status.ok() && !got.empty()) std::memcpy(recv.data(), got.data(), got.size());
+    m_.sync.arrive_and_wait();
+    return status;
+  }
   [[noreturn]] void Abort(int code) override { std::abort(); }
+  int exchanges = 0;
 
  private:
   Mailboxes& m_;
@@ -66,29 +79,53 @@ std::vector<float> TreeSum(int ranks, int64_t n) {
   return v[0];
 }
 
-// The ranks' results of AllReduceSum on RankValues.
-std::vector<std::vector<float>> ReduceOnThreads(int ranks, int64_t n) {
+using Reduction = Communicator::Reduction;
+
+// body(comm) on `ranks` threads, each its own rank of one job.
+template <typename Body>
+void OnThreads(int ranks, Body body) {
   Mailboxes m(ranks);
-  std::vector<std::vector<float>> out(ranks);
   std::vector<std::thread> threads;
   for (int r = 0; r < ranks; ++r)
     threads.emplace_back([&, r] {
       ThreadRank comm(m, r);
-      out[r] = RankValues(r, n);
-      EXPECT_TRUE(comm.AllReduceSum(std::span<float>(out[r]), "test").ok());
+      body(comm);
     });
   for (auto& t : threads) t.join();
+}
+
+// The ranks' results of AllReduceSum on RankValues; `exchanges` gets rank 0's ExchangeBytes calls.
+std::vector<std::vector<float>> ReduceOnThreads(int ranks, int64_t n, Reduction how,
+                                                int* exchanges = nullptr) {
+  std::vector<std::vector<float>> out(ranks);
+  OnThreads(ranks, [&](ThreadRank& comm) {
+    const int r = comm.rank();
+    comm.set_reduction(how);
+    out[r] = RankValues(r, n);
+    EXPECT_TRUE(comm.AllReduceSum(std::span<float>(out[r]), "test").ok());
+    if (r == 0 && exchanges != nullptr) *exchanges = comm.exchanges;
+  });
   return out;
 }
 
 TEST(Communicator, FixedOrderSumIsThePairwiseTreeOnEveryRank) {
-  for (int ranks : {2, 3, 4, 5, 8}) {
-    for (int64_t n : {int64_t{1}, int64_t{7}, int64_t{1000}}) {
-      const std::vector<float> want = TreeSum(ranks, n);
-      const auto got = ReduceOnThreads(ranks, n);
-      for (int r = 0; r < ranks; ++r)
-        EXPECT_EQ(std::memcmp(got[r].data(), want.data(), n * sizeof(float)), 0)
-            << ranks << " ranks, n " << n << ", rank " << r;
+  for (int ranks : {2, 3, 4, 5, 8, 16}) {
+    const bool power_of_two = (ranks & (ranks - 1)) == 0;
+    for (Reduction how : {Reduction::kAuto, Reduction::kHalving, Reduction::kAllToAll}) {
+      if (how == Reduction::kHalving && !power_of_two) continue;
+      for (int64_t n : {int64_t{1}, int64_t{7}, int64_t{1000}}) {
+        const std::vector<float> want = TreeSum(ranks, n);
+        int exchanges = -1;
+        const auto got = ReduceOnThreads(ranks, n, how, &exchanges);
+        for (int r = 0; r < ranks; ++r)
+          EXPECT_EQ(std::memcmp(got[r].data(), want.data(), n * sizeof(float)), 0)
+              << ranks << " ranks, n " << n << ", rank " << r << ", " << ReductionName(how);
+        // Halving (the default on a power of two) is 2 log2 N pairwise rounds; all-to-all none.
+        const bool halving =
+            how == Reduction::kHalving || (how == Reduction::kAuto && power_of_two);
+        EXPECT_EQ(exchanges, halving ? 2 * std::countr_zero(static_cast<unsigned>(ranks)) : 0)
+            << ranks << " ranks, " << ReductionName(how);
+      }
     }
   }
   // The order matters for these values: a left-to-right sum differs somewhere.
@@ -98,6 +135,66 @@ TEST(Communicator, FixedOrderSumIsThePairwiseTreeOnEveryRank) {
     for (int i = 0; i < 1000; ++i) serial[i] += v[i];
   }
   EXPECT_NE(serial, TreeSum(5, 1000));
+}
+
+// Doubles and integers take the same paths.
+TEST(Communicator, HalvingSumsDoublesAndIntegersLikeAllToAll) {
+  for (int ranks : {2, 4}) {
+    std::vector<std::vector<double>> d(ranks), d2(ranks);
+    std::vector<std::vector<int64_t>> k(ranks);
+    OnThreads(ranks, [&](ThreadRank& comm) {
+      const int r = comm.rank();
+      for (int i = 0; i < 9; ++i) {
+        d[r].push_back(std::pow(10.0, (i * 7 + r * 3) % 17 - 8) * (r % 2 ? -1 : 1));
+        k[r].push_back(int64_t{1} << (i + r));
+      }
+      d2[r] = d[r];
+      comm.set_reduction(Reduction::kHalving);
+      EXPECT_TRUE(comm.AllReduceSum(std::span<double>(d[r]), "test").ok());
+      EXPECT_TRUE(comm.AllReduceSum(std::span<int64_t>(k[r]), "test").ok());
+      comm.set_reduction(Reduction::kAllToAll);
+      EXPECT_TRUE(comm.AllReduceSum(std::span<double>(d2[r]), "test").ok());
+    });
+    for (int r = 0; r < ranks; ++r) {
+      EXPECT_EQ(std::memcmp(d[r].data(), d2[r].data(), 9 * sizeof(double)), 0) << r;
+      for (int i = 0; i < 9; ++i) {
+        int64_t want = 0;
+        for (int q = 0; q < ranks; ++q) want += int64_t{1} << (i + q);
+        EXPECT_EQ(k[r][i], want);
+      }
+    }
+  }
+}
+
+TEST(Communicator, HalvingOnThreeRanksIsRefused) {
+  std::vector<Status> status(3);
+  OnThreads(3, [&](ThreadRank& comm) {
+    comm.set_reduction(Reduction::kHalving);
+    std::vector<float> v(4, 1.0f);
+    status[comm.rank()] = comm.AllReduceSum(std::span<float>(v), "gradient");
+  });
+  for (const Status& s : status)
+    EXPECT_NE(s.message().find("gradient: the halving reduction needs a power-of-two number of "
+                               "ranks, the job has 3"),
+              std::string::npos)
+        << s.message();
+}
+
+TEST(Communicator, ReductionFromTheEnvironment) {
+  ::unsetenv("PACKTREE_REDUCTION");
+  EXPECT_EQ(*ReductionFromEnvironment(), Reduction::kAuto);
+  ::setenv("PACKTREE_REDUCTION", "alltoall", 1);
+  EXPECT_EQ(*ReductionFromEnvironment(), Reduction::kAllToAll);
+  ::setenv("PACKTREE_REDUCTION", "halving", 1);
+  EXPECT_EQ(*ReductionFromEnvironment(), Reduction::kHalving);
+  ::setenv("PACKTREE_REDUCTION", "ring", 1);
+  const auto bad = ReductionFromEnvironment();
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("PACKTREE_REDUCTION=ring: expected auto, halving or "
+                                        "alltoall"),
+            std::string::npos);
+  EXPECT_FALSE(MakeCommunicator(1.0).ok());
+  ::unsetenv("PACKTREE_REDUCTION");
 }
 
 TEST(Communicator, SingleProcessReturnsItsInput) {
@@ -115,17 +212,12 @@ TEST(Communicator, SingleProcessReturnsItsInput) {
 }
 
 TEST(Communicator, ChecksumNamesTheRanksThatDiffer) {
-  Mailboxes m(3);
   std::vector<Status> status(3);
-  std::vector<std::thread> threads;
-  for (int r = 0; r < 3; ++r)
-    threads.emplace_back([&, r] {
-      ThreadRank comm(m, r);
-      std::vector<float> p(10, 1.0f);
-      if (r == 2) p[9] = std::nextafter(1.0f, 2.0f);
-      status[r] = comm.CheckSameParameters(p, 7);
-    });
-  for (auto& t : threads) t.join();
+  OnThreads(3, [&](ThreadRank& comm) {
+    std::vector<float> p(10, 1.0f);
+    if (comm.rank() == 2) p[9] = std::nextafter(1.0f, 2.0f);
+    status[comm.rank()] = comm.CheckSameParameters(p, 7);
+  });
   for (int r = 0; r < 3; ++r) {
     EXPECT_FALSE(status[r].ok());
     EXPECT_NE(status[r].message().find("after update 7: rank(s) 2 hold"), std::string::npos)

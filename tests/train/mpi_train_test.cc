@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
@@ -102,6 +103,52 @@ TEST(MpiTrain, OneRankIsTheSingleProcess) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   ExpectSameTraining(single, one);
   EXPECT_TRUE(std::filesystem::exists(one + "/replay.h5"));
+}
+
+// The two reduction algorithms (train/distributed.h) sum along the same tree: the same bits, on 2
+// ranks (one halving round each way) and on 4 (two), where the halving rounds really differ from
+// the all-to-all's segments.
+TEST(MpiTrain, HalvingAndAllToAllReductionsTrainTheSameBits) {
+  for (int ranks : {2, 4}) {
+    const std::string n = std::to_string(ranks);
+    const std::string halving = Dir("mpi_halving" + n), alltoall = Dir("mpi_alltoall" + n);
+    const RunResult h = Train(ranks, halving);
+    ASSERT_EQ(h.exit_code, 0) << h.output;
+    EXPECT_NE(h.output.find(n + " rank(s) x 1 thread(s), kernels"), std::string::npos) << h.output;
+    EXPECT_NE(h.output.find("reduction halving"), std::string::npos) << h.output;
+    const RunResult a = Train(ranks, alltoall, "", "PACKTREE_REDUCTION=alltoall");
+    ASSERT_EQ(a.exit_code, 0) << a.output;
+    EXPECT_NE(a.output.find("reduction alltoall"), std::string::npos) << a.output;
+    ExpectSameTraining(halving, alltoall);
+  }
+  const RunResult bad = Train(0, Dir("mpi_bad_reduction"), "", "PACKTREE_REDUCTION=ring");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("PACKTREE_REDUCTION=ring: expected auto, halving or alltoall"),
+            std::string::npos)
+      << bad.output;
+}
+
+// `packtree bench allreduce` on 2 ranks: a row per algorithm and size, times that are times.
+TEST(MpiTrain, BenchAllReduceTimesBothAlgorithms) {
+  const std::string out = Dir("mpi_bench.json");
+  const std::string cmd = std::string(PACKTREE_MPIEXEC) +
+                          " --allow-run-as-root --oversubscribe -np 2 " +
+                          std::getenv("PACKTREE_BINARY_DIR") +
+                          "/tools/packtree bench allreduce --reps 5 --floats 1000 --json > " + out;
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(out);
+  const nlohmann::json rows = nlohmann::json::parse(in);
+  ASSERT_EQ(rows.size(), 4u) << rows.dump();
+  std::vector<std::string> seen;
+  for (const auto& row : rows) {
+    seen.push_back(row["algorithm"].get<std::string>() + "/" +
+                   std::to_string(row["floats"].get<int64_t>()));
+    EXPECT_EQ(row["ranks"], 2);
+    EXPECT_GT(row["median_us"].get<double>(), 0.0);
+    EXPECT_GE(row["p90_us"].get<double>(), row["median_us"].get<double>());
+  }
+  EXPECT_EQ(seen, (std::vector<std::string>{"halving/16", "halving/1000", "alltoall/16",
+                                            "alltoall/1000"}));
 }
 
 TEST(MpiTrain, TwoRanksRerunBitIdenticalWithAnyThreadsAndWritePerRankFiles) {
