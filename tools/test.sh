@@ -55,11 +55,14 @@ asan() {
         -DPACKTREE_BUILD_BENCHMARKS=OFF -DPACKTREE_WERROR=ON >/dev/null
   cmake --build build-asan -j"$jobs"
   # tests/lsan.supp: HDF5's own strdup'd strings (H5MM_xstrdup), kept past exit by the library.
-  # Not the mpi label: OpenMPI's MPI_Init + MPI_Finalize alone leave ~120 kB in ~3,300
-  # allocations that LSan reports (Debian's OpenMPI 4.1.4, 2 ranks); the Release stage runs them.
   cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
     LSAN_OPTIONS="suppressions=$PWD/../tests/lsan.supp" \
     ctest --output-on-failure -j"$jobs" --timeout 1800 -LE '^(stress|mpi)$'
+  # The mpi label without LeakSanitizer: OpenMPI's MPI_Init + MPI_Finalize alone leave ~120 kB
+  # in ~3,300 allocations that LSan reports (Debian's OpenMPI 4.1.4, 2 ranks). Address and UB
+  # checks stay on, in the test and in every rank mpirun starts (they inherit the environment).
+  ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 \
+    ctest --output-on-failure --timeout 1800 -L '^mpi$'
 }
 
 tsan() {

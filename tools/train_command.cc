@@ -155,9 +155,16 @@ int RunTrain(const TrainCliOptions& o) {
   else
     std::printf("no validation ran (val_every = %d updates); the best checkpoint is the last\n",
                 config.val_every);
+  // Each rank writes its own replay file (replay_rank<R>.h5, R = 0 .. ranks - 1).
+  std::string replay = result->replay_file;
+  if (ranks > 1 && !replay.empty()) {
+    const size_t at = replay.rfind("replay_rank0.h5");
+    if (at != std::string::npos)
+      replay = replay.substr(0, at) + "replay_rank{0.." + std::to_string(ranks - 1) + "}.h5";
+  }
   std::printf("wrote %s, %s, %s, %s%s%s\n", result->best_checkpoint.c_str(),
               result->last_checkpoint.c_str(), result->log_csv.c_str(), result->curve_png.c_str(),
-              result->replay_file.empty() ? "" : ", ", result->replay_file.c_str());
+              replay.empty() ? "" : ", ", replay.c_str());
   if (result->interrupted) {
     // Ctrl-C means "stop now": no test evaluation, and the shell sees the interrupt (128 + 2).
     std::string sets;

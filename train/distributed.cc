@@ -230,18 +230,30 @@ StatusOr<Communicator::Reduction> ReductionFromEnvironment() {
 StatusOr<std::unique_ptr<Communicator>> MakeCommunicator(double timeout_s) {
   StatusOr<Communicator::Reduction> reduction = ReductionFromEnvironment();
   if (!reduction.ok()) return reduction.status();
+  // One launched rank is the single process (bit for bit the same run): no MPI_Init, so a
+  // one-task srun step, or an interactive `srun --pty` shell, runs packtree like a plain shell.
   const int launched = LaunchedRanks();
-  if (launched > 0 && MpiAvailable()) {
-    StatusOr<std::unique_ptr<Communicator>> comm = internal::MakeMpiCommunicator(timeout_s);
-    if (comm.ok() && *comm) (*comm)->set_reduction(*reduction);
-    return comm;
-  }
-  if (launched > 1)
+  if (launched <= 1) return MakeSingleProcessCommunicator();
+  if (!MpiAvailable())
     return FailedPrecondition(
         "the launcher started " + std::to_string(launched) +
         " ranks, but this packtree was built without MPI: rebuild with cmake -DPACKTREE_MPI=ON "
         "(needs an MPI library, e.g. Debian's libopenmpi-dev; docs/cluster.md)");
-  return MakeSingleProcessCommunicator();
+  // srun without a PMI plugin (Slurm's default MpiDefault=none) starts the tasks with nothing an
+  // MPI library can join by; OpenMPI would fail inside MPI_Init with a message about its build.
+  const auto set = [](const char* name) {
+    const char* v = std::getenv(name);
+    return v != nullptr && *v != '\0';
+  };
+  if (!set("OMPI_COMM_WORLD_SIZE") && !set("PMIX_RANK") && !set("PMI_RANK") && !set("PMI_SIZE"))
+    return FailedPrecondition(
+        "srun started " + std::to_string(launched) +
+        " tasks without a PMI interface (no PMIX_RANK or PMI_RANK in the environment): run "
+        "`srun --mpi=pmix ...` (Debian's OpenMPI joins through PMIx only), or mpirun inside the "
+        "allocation (docs/cluster.md)");
+  StatusOr<std::unique_ptr<Communicator>> comm = internal::MakeMpiCommunicator(timeout_s);
+  if (comm.ok() && *comm) (*comm)->set_reduction(*reduction);
+  return comm;
 }
 
 }  // namespace packtree::train

@@ -93,12 +93,13 @@ const char* ReductionName(Communicator::Reduction r);
 // The single process: rank 0 of 1.
 std::unique_ptr<Communicator> MakeSingleProcessCommunicator();
 
-// The job's communicator: MPI when this build has it and the process was started by a launcher
-// (mpirun, srun: LaunchedRanks() > 0), else the single process. With MPI, a collective that does
-// not complete within timeout_s seconds (a rank died or hangs) prints which ranks had not reached
-// it and aborts the job. Initialises MPI on first use; FailedPrecondition when the launcher asks
-// for more than one rank on a build without MPI. The reduction algorithm is the one
-// PACKTREE_REDUCTION names (ReductionFromEnvironment).
+// The job's communicator: MPI when a launcher started more than one rank (mpirun, srun:
+// LaunchedRanks() > 1), else the single process (one launched rank is the same run, without
+// MPI_Init). With MPI, a collective that does not complete within timeout_s seconds (a rank died
+// or hangs) prints which ranks had not reached it and aborts the job. Initialises MPI on first
+// use; FailedPrecondition when the launcher asks for more than one rank on a build without MPI,
+// or when srun started the tasks without a PMI interface (no --mpi=pmix). The reduction algorithm
+// is the one PACKTREE_REDUCTION names (ReductionFromEnvironment).
 StatusOr<std::unique_ptr<Communicator>> MakeCommunicator(double timeout_s);
 
 // True when this build has the MPI transport (-DPACKTREE_MPI).

@@ -142,7 +142,7 @@ Status Trainer::GatherRankState(Checkpoint* c) {
     size_t at = 0;
     const auto get = [&](void* out, size_t bytes) {
       PACKTREE_CHECK(at + bytes <= part.size());
-      std::memcpy(out, part.data() + at, bytes);
+      if (bytes > 0) std::memcpy(out, part.data() + at, bytes);  // an empty slot: out is null
       at += bytes;
     };
     uint64_t state[4];

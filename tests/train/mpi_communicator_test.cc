@@ -238,5 +238,26 @@ TEST(Communicator, LaunchedRanksReadsTheLauncher) {
   ::unsetenv("SLURM_STEP_NUM_TASKS");
 }
 
+// srun tasks without --mpi=pmix: a message saying so, before MPI_Init could fail in the library.
+// One launched task: the single process.
+TEST(Communicator, SrunWithoutPmiIsRefusedAndOneTaskIsTheSingleProcess) {
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMI_RANK", "PMIX_RANK"})
+    ::unsetenv(name);
+  ::setenv("SLURM_STEP_NUM_TASKS", "2", 1);
+  const auto refused = MakeCommunicator(1.0);
+  ASSERT_FALSE(refused.ok());
+  const std::string want =
+      MpiAvailable() ? "srun started 2 tasks without a PMI interface" : "built without MPI";
+  EXPECT_NE(refused.status().message().find(want), std::string::npos) << refused.status().message();
+  if (MpiAvailable()) {
+    EXPECT_NE(refused.status().message().find("srun --mpi=pmix"), std::string::npos);
+  }
+  ::setenv("SLURM_STEP_NUM_TASKS", "1", 1);
+  const auto one = MakeCommunicator(1.0);
+  ASSERT_TRUE(one.ok()) << one.status().ToString();
+  EXPECT_EQ((*one)->size(), 1);
+  ::unsetenv("SLURM_STEP_NUM_TASKS");
+}
+
 }  // namespace
 }  // namespace packtree::train
