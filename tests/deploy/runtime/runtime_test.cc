@@ -273,10 +273,11 @@ TEST_F(BundleTest, ChangedContentIsRefusedWithTheReason) {
 
 // Plays `count` generated sequences of `setting` (eval's --seed `seed`) with eval's path and with
 // the runtime, and compares every placement and where each episode ends. proposals (optional)
-// receives the number of runtime decisions that chose a proposal.
+// receives the number of runtime decisions that chose a proposal, ended_early (optional) the
+// number of episodes the runtime ended before their last item.
 void ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::string& bundle,
                               const Setting& setting, int count, uint64_t seed,
-                              int64_t* proposals = nullptr) {
+                              int64_t* proposals = nullptr, int* ended_early = nullptr) {
   StatusOr<std::unique_ptr<Policy>> policy = model::LoadNetworkPolicy(checkpoint, setting);
   EXPECT_TRUE(policy.ok()) << policy.status().message();
   StatusOr<std::unique_ptr<Runtime>> rt = Runtime::Open(bundle);
@@ -284,6 +285,7 @@ void ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::string& 
   if (!policy.ok() || !rt.ok()) return;
   Environment env(setting);
   int64_t chosen = 0;
+  int early = 0;
   for (int k = 0; k < count; ++k) {
     const ItemSequence items = *GenerateSequence(setting, seed, k);
     const uint64_t episode_seed = TestEpisodeSeed(seed, k);
@@ -306,8 +308,10 @@ void ExpectRuntimeMatchesEval(const std::string& checkpoint, const std::string& 
     EXPECT_EQ(placed, eval->placements) << "sequence " << k;
     EXPECT_EQ(full, eval->placements.size() < items.size()) << "sequence " << k;
     EXPECT_EQ((*rt)->environment().utilization(), eval->utilization) << "sequence " << k;
+    early += full;
   }
   if (proposals) *proposals = chosen;
+  if (ended_early) *ended_early = early;
 }
 
 TEST_F(BundleTest, DecisionsAreBitIdenticalWithEvalOverWholeEpisodes) {
@@ -318,7 +322,8 @@ TEST_F(BundleTest, DecisionsAreBitIdenticalWithEvalOverWholeEpisodes) {
 
 // A small network with a diffusion proposer, random weights, proposals on: the whole proposer
 // path of NetworkPolicy (samples, projection, admission, second pass) without training.
-std::string ProposerCheckpoint(const std::string& dir, const Setting& setting) {
+std::string ProposerCheckpoint(const std::string& dir, const Setting& setting,
+                               const std::string& name = "proposer.h5") {
   model::ModelConfig c;
   c.setting = setting.name;
   c.setting_definition = setting.Definition();
@@ -345,7 +350,7 @@ std::string ProposerCheckpoint(const std::string& dir, const Setting& setting) {
   Rng init(5);
   net.Init(init, ckpt.params.data());
   ckpt.proposals_from_update = 0;
-  const std::string path = dir + "/proposer.h5";
+  const std::string path = dir + "/" + name;
   EXPECT_TRUE(model::SaveCheckpoint(path, ckpt).ok());
   return path;
 }
@@ -369,6 +374,27 @@ TEST_F(BundleTest, WithAProposerTheDecisionsAreBitIdenticalToo) {
   // the random network does so in a few of its decisions).
   EXPECT_GT(proposals, 0);
   std::printf("proposal decisions in 6 episodes: %lld\n", static_cast<long long>(proposals));
+}
+
+// Diffusion only (scheme none): every placement is a proposal, and an item none of whose
+// proposals is admitted ends the episode (Environment::EndWithoutLeaves), in the runtime exactly
+// where eval ends it.
+TEST_F(BundleTest, DiffusionOnlyEndsWhereEvalEnds) {
+  Setting none = *setting_;
+  ASSERT_TRUE(ApplyOverride(none, "scheme=none").ok());
+  const std::string ckpt = ProposerCheckpoint(*dir_, none, "proposer-none.h5");
+  StatusOr<Bundle> b = BundleFromCheckpoint(ckpt, none, 2, 3);
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  const std::string path = *dir_ + "/proposer-none-bundle.h5";
+  ASSERT_TRUE(WriteBundle(path, *b).ok());
+  int64_t proposals = 0;
+  int ended_early = 0;
+  ExpectRuntimeMatchesEval(ckpt, path, none, 8, 1, &proposals, &ended_early);
+  EXPECT_GT(proposals, 0);
+  std::printf("diffusion only: %lld proposal decisions, %d of 8 episodes ended early\n",
+              static_cast<long long>(proposals), ended_early);
+  // The random network's proposals miss often: some episode ends on an unplaced item.
+  EXPECT_GT(ended_early, 0);
 }
 
 TEST_F(BundleTest, CallsOutOfOrderAndBadItemsAreErrorsThatChangeNothing) {
