@@ -12,6 +12,8 @@
 #     full    (1) SW-GAN + diffusion, union of EMS leaves and 16 proposals
 #     dfonly  (4) diffusion only: no heuristic candidates (scheme=none)
 #     plain   (2) w/o SW-GAN: plain attention (encoder=gat, no distance penalty), diffusion on its hbar
+#     taken   full, with the denoiser learning every decision taken (diffusion_target=taken)
+#     joint   full, with the denoiser's gradient into the encoder (diffusion_condition=joint)
 # Each step is logged with its time in OUT/queue.log.
 set -uo pipefail
 bin=$1 out=$2; shift 2
@@ -26,7 +28,9 @@ for run in "$@"; do
     full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=3500000 ;;
     dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=3500000 ;;
     plain) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set encoder=gat); steps=3500000 ;;
-    *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain)" >&2; exit 2 ;;
+    taken) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set diffusion_target=taken); steps=3500000 ;;
+    joint) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set diffusion_condition=joint); steps=3500000 ;;
+    *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain, taken, joint)" >&2; exit 2 ;;
   esac
   if [ -f "$dir/done" ]; then
     [ "$(cat "$dir/budget" 2>/dev/null || echo 0)" -ge "$steps" ] && continue

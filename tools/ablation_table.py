@@ -12,10 +12,12 @@ import csv
 import glob
 import json
 import os
+import statistics
 import sys
 
 ARMS = {"full": "(1) SW-GAN + diffusion", "plain": "(2) w/o SW-GAN", "ems": "(3) w/o both (EMS only)",
-        "dfonly": "(4) diffusion only", "full0.5": "(1) with the first gate (diffusion_join 0.5)"}
+        "dfonly": "(4) diffusion only", "full0.5": "(1) with the first gate (diffusion_join 0.5)",
+        "taken": "(1) with diffusion_target=taken", "joint": "(1) with diffusion_condition=joint"}
 
 
 def run_row(folder):
@@ -48,14 +50,15 @@ def main():
             ARMS.get(r["arm"], r["arm"]), r["setting"], r["seed"], r["t1"], r["t2"],
             r["steps"] / 1e6, r["minutes"], r["picked"]))
     print()
-    print("| arm | setting | training seeds | mean | spread (max - min) |")
-    print("|---|---|---|---|---|")
+    print("| arm | setting | training seeds | mean | sd over training seeds | spread (max - min) |")
+    print("|---|---|---|---|---|---|")
     groups = {}
     for r in rows:
         groups.setdefault((r["setting"], r["arm"]), []).append((r["t1"] + r["t2"]) / 2)
     for (setting, arm), v in sorted(groups.items()):
-        print("| %s | %s | %d | %.2f%% | %.2f |" % (ARMS.get(arm, arm), setting, len(v),
-                                                 sum(v) / len(v), max(v) - min(v)))
+        sd = "%.2f" % statistics.stdev(v) if len(v) > 1 else "-"
+        print("| %s | %s | %d | %.2f%% | %s | %.2f |" % (ARMS.get(arm, arm), setting, len(v),
+                                                      sum(v) / len(v), sd, max(v) - min(v)))
 
 
 if __name__ == "__main__":
