@@ -80,7 +80,13 @@ void ActivationBackward(int n, Activation act, T slope, const T* x, const T* y, 
       if (dx != dy) std::memmove(dx, dy, sizeof(T) * n);
       break;
     case Activation::kRelu:
-      for (int i = 0; i < n; ++i) dx[i] = x[i] > T(0) ? dy[i] : T(0);
+      // dy[i] loaded unconditionally: a load only on one side of the ?: is not if-converted
+      // without masked loads, and the baseline ISA then runs a scalar loop with a data-dependent
+      // branch (the same values either way).
+      for (int i = 0; i < n; ++i) {
+        const T g = dy[i];
+        dx[i] = x[i] > T(0) ? g : T(0);
+      }
       break;
     case Activation::kLeakyRelu:
       for (int i = 0; i < n; ++i) dx[i] = x[i] > T(0) ? dy[i] : slope * dy[i];
