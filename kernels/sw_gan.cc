@@ -31,6 +31,20 @@ inline T Score(T s, T t, T penalty, const T* dist, int ij) {
   return dist ? s + t - penalty * dist[ij] : s + t;
 }
 
+// One node's share of the score weights' backward, head slice of dh values: gz += ds a_src +
+// dt a_dst, g_src += ds z, g_dst += dt z. The five buffers never overlap (restrict lets GCC
+// vectorise; inline, the same loop stays scalar for fear of aliasing).
+template <typename T>
+void ScoreGradRow(int dh, T ds, T dt, const T* __restrict a_src, const T* __restrict a_dst,
+                  const T* __restrict z, T* __restrict gz, T* __restrict g_src,
+                  T* __restrict g_dst) {
+  for (int d = 0; d < dh; ++d) {
+    gz[d] += ds * a_src[d] + dt * a_dst[d];
+    g_src[d] += ds * z[d];
+    g_dst[d] += dt * z[d];
+  }
+}
+
 }  // namespace
 
 template <typename T>
@@ -262,15 +276,11 @@ void SwGanLayer<T>::Backward(const T* params, T* grads, const T* dout, T* dh_out
           ds[i] = dsi;
         }
       }
-      for (int i = 0; i < n; ++i) {
-        const T* zi = z_.data() + static_cast<size_t>(r0 + i) * hd + k * dh;
-        T* gzi = grad_z + static_cast<size_t>(r0 + i) * hd + k * dh;
-        for (int d = 0; d < dh; ++d) {
-          gzi[d] += ds[i] * a_src[k * dh + d] + dt[i] * a_dst[k * dh + d];
-          g_src[k * dh + d] += ds[i] * zi[d];
-          g_dst[k * dh + d] += dt[i] * zi[d];
-        }
-      }
+      for (int i = 0; i < n; ++i)
+        ScoreGradRow(dh, ds[i], dt[i], a_src + k * dh, a_dst + k * dh,
+                     z_.data() + static_cast<size_t>(r0 + i) * hd + k * dh,
+                     grad_z + static_cast<size_t>(r0 + i) * hd + k * dh, g_src + k * dh,
+                     g_dst + k * dh);
     }
     pair_base += pairs;
   }
