@@ -166,6 +166,19 @@ TEST(Communicator, HalvingSumsDoublesAndIntegersLikeAllToAll) {
   }
 }
 
+// Ranks that disagree on the buffer's length (a caller's bug) get an error, not a sum.
+TEST(Communicator, LengthsThatDifferBetweenRanksAreDataLoss) {
+  for (Reduction how : {Reduction::kHalving, Reduction::kAllToAll}) {
+    std::vector<Status> status(2);
+    OnThreads(2, [&](ThreadRank& comm) {
+      comm.set_reduction(how);
+      std::vector<float> v(comm.rank() == 0 ? 10 : 12, 1.0f);
+      status[comm.rank()] = comm.AllReduceSum(std::span<float>(v), "gradient");
+    });
+    for (const Status& s : status) EXPECT_EQ(s.code(), StatusCode::kDataLoss) << s.ToString();
+  }
+}
+
 TEST(Communicator, HalvingOnThreeRanksIsRefused) {
   std::vector<Status> status(3);
   OnThreads(3, [&](ThreadRank& comm) {
