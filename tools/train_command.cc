@@ -228,6 +228,12 @@ void AddPlotCommand(CLI::App& app, std::function<int()>& run) {
 
 void AddTrainCommand(CLI::App& app, std::function<int()>& run) {
   auto* cmd = app.add_subcommand("train", "Train a policy (PPO + SW-GAN) on a setting");
+  cmd->footer(
+      "Data parallel on N ranks: mpirun -np N packtree train ... (or srun --mpi=pmix); num_envs "
+      "and minibatch are global, threads per rank (docs/cluster.md).\n"
+      "Environment: PACKTREE_ISA=baseline|avx2|avx512 (the kernels' instruction set; default: "
+      "the best the CPU has), PACKTREE_REDUCTION=auto|halving|alltoall (the ranks' sum; the "
+      "same bits either way).");
   auto o = std::make_shared<TrainCliOptions>();
   cmd->add_option("--setting", o->setting, "Named setting (default: the config's, pct-s1)");
   cmd->add_option("--config", o->config_file, "JSON config (docs/training.md)");
