@@ -126,8 +126,9 @@ Status FixedOrderSum(Communicator& comm, std::span<T> data, const char* what) {
   const int n_ranks = comm.size();
   if (n_ranks == 1) return Status::Ok();
   switch (comm.EffectiveReduction()) {
-    case Communicator::Reduction::kAuto:
-      break;
+    case Communicator::Reduction::kAuto:  // resolved by EffectiveReduction: never here
+    case Communicator::Reduction::kAllToAll:
+      return AllToAllSum(comm, data, what);
     case Communicator::Reduction::kHalving:
       if ((n_ranks & (n_ranks - 1)) != 0)
         return InvalidArgument(std::string(what) +
@@ -135,10 +136,8 @@ Status FixedOrderSum(Communicator& comm, std::span<T> data, const char* what) {
                                "number of ranks, the job has " +
                                std::to_string(n_ranks) + " (PACKTREE_REDUCTION=auto or alltoall)");
       return HalvingSum(comm, data, what);
-    case Communicator::Reduction::kAllToAll:
-      return AllToAllSum(comm, data, what);
   }
-  return Status::Ok();
+  return AllToAllSum(comm, data, what);
 }
 
 }  // namespace
