@@ -341,6 +341,12 @@ std::string CheckReport::ToString(int max_lines) const {
   return os.str();
 }
 
+bool SchemeIsComplete(const Setting& setting) {
+  return (setting.scheme == CandidateScheme::kFc && setting.fc_stride == 1) ||
+         (setting.stability == StabilityRule::kNone && !setting.gripper.on() &&
+          setting.scheme != CandidateScheme::kEp);
+}
+
 std::string BoxString(const Box3& b) {
   std::ostringstream os;
   os << "x=" << b.x << " y=" << b.y << " z=" << b.z << " " << b.l << "x" << b.w << "x" << b.h;

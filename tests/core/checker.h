@@ -191,4 +191,11 @@ CheckReport CheckEpisode(const Setting& setting, const ItemSequence& items,
 // "x=1 y=2 z=0 2x3x4".
 std::string BoxString(const Box3& b);
 
+// Whether the setting's scheme offers every feasible placement, so that an episode may end only
+// when nothing fits (docs/candidates.md): FC at stride 1 always; EMS, EV and CP under stability
+// none without the gripper rule. EP is not complete even then (an extreme point can miss a free
+// position), and a stability or gripper rule can accept a position between two anchors (a
+// supported middle position, room for the fingers) that no anchor scheme generates.
+bool SchemeIsComplete(const Setting& setting);
+
 }  // namespace packtree::testing

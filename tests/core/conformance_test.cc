@@ -212,10 +212,7 @@ TEST_P(Conformance, RandomRolloutsPassTheChecker) {
       ++g_totals.end_checks;
       std::vector<Box3> near;
       const std::vector<Box3> left = checker.FeasiblePlacements(&near);
-      const bool complete = (setting.scheme == CandidateScheme::kFc && setting.fc_stride == 1) ||
-                            (setting.stability == StabilityRule::kNone && !setting.gripper.on() &&
-                             setting.scheme != CandidateScheme::kEp);
-      if (complete) {
+      if (testing::SchemeIsComplete(setting)) {
         EXPECT_TRUE(left.empty()) << repro << ": the episode ended at item " << n << " ("
                                   << items[n].size.l << "x" << items[n].size.w << "x"
                                   << items[n].size.h << ") but the checker finds " << left.size()

@@ -112,15 +112,11 @@ class ComboRun {
     Rng pick(g_seed ^ 0x5717E55ull, Hash(combo_.Label()));
     const int32_t longest = std::max({setting_.bin.l, setting_.bin.w, setting_.bin.h});
     const bool small = longest <= 16;
-    // Complete schemes: FC at stride 1 (docs/candidates.md), and under stability none also EMS,
-    // EV and CP (asserted by core_conformance_test and docs/testing.md). EP under stability none
-    // is not complete: the stress run found endings with a feasible non-extreme-point position
-    // left (docs/reliability.md); they are counted, not failed. The gripper rule (cell-s1) breaks
-    // completeness like a stability rule does: room for the fingers may lie between two corners
-    // (the stress run found such endings under EMS and CP); counted, not failed.
-    complete_ = (setting_.scheme == CandidateScheme::kFc && setting_.fc_stride == 1) ||
-                (setting_.stability == StabilityRule::kNone && !setting_.gripper.on() &&
-                 setting_.scheme != CandidateScheme::kEp);
+    // Complete schemes (SchemeIsComplete, also asserted by core_conformance_test). The stress run
+    // found the incomplete endings under stability none: EP's (a feasible non-extreme-point
+    // position left, docs/reliability.md) and the gripper rule's under EMS and CP (room for the
+    // fingers between two corners); they are counted, not failed.
+    complete_ = testing::SchemeIsComplete(setting_);
     count_incomplete_ = !complete_ && setting_.stability == StabilityRule::kNone;
     const double bin_volume = static_cast<double>(setting_.BinVolume());
 

@@ -49,13 +49,17 @@ struct RunResult {
 
 // `packtree train` with the tiny config into `out`, on `ranks` ranks (0: no launcher), with the
 // extra arguments and environment assignments.
+// "mpirun ... -np R " (R = 0: no launcher, "").
+std::string Launcher(int ranks) {
+  if (ranks == 0) return "";
+  return std::string(PACKTREE_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
+         std::to_string(ranks) + " ";
+}
+
 RunResult Train(int ranks, const std::string& out, const std::string& args = "",
                 const std::string& env = "") {
   const std::string packtree = std::string(std::getenv("PACKTREE_BINARY_DIR")) + "/tools/packtree";
-  std::string launcher;
-  if (ranks > 0)
-    launcher = std::string(PACKTREE_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
-               std::to_string(ranks) + " ";
+  const std::string launcher = Launcher(ranks);
   const std::string log = out + ".output";
   const std::string cmd = env + " " + launcher + packtree + " train --config " + TinyConfigFile() +
                           " --test-count 0 --out " + out + " " + args + " > " + log + " 2>&1";
@@ -131,9 +135,7 @@ TEST(MpiTrain, HalvingAndAllToAllReductionsTrainTheSameBits) {
 // `packtree bench allreduce` on 2 ranks: a row per algorithm and size, times that are times.
 TEST(MpiTrain, BenchAllReduceTimesBothAlgorithms) {
   const std::string out = Dir("mpi_bench.json");
-  const std::string cmd = std::string(PACKTREE_MPIEXEC) +
-                          " --allow-run-as-root --oversubscribe -np 2 " +
-                          std::getenv("PACKTREE_BINARY_DIR") +
+  const std::string cmd = Launcher(2) + std::getenv("PACKTREE_BINARY_DIR") +
                           "/tools/packtree bench allreduce --reps 5 --floats 1000 --json > " + out;
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   std::ifstream in(out);
