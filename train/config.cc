@@ -43,6 +43,7 @@ void ForEachField(TrainConfig& c, F f) {
   f("diffusion_target", c.diffusion_target);
   f("diffusion_condition", c.diffusion_condition);
   f("diffusion_join", c.diffusion_join);
+  f("diffusion_hbar", c.diffusion_hbar);
   f("val_sequences", c.val_sequences);
   f("val_seed", c.val_seed);
   f("val_every", c.val_every);
@@ -118,6 +119,8 @@ Status TrainConfig::Validate() const {
     return bad("diffusion_target", "must be advantage or taken");
   if (diffusion_condition != "detached" && diffusion_condition != "joint")
     return bad("diffusion_condition", "must be detached or joint");
+  if (diffusion_hbar != "rollout" && diffusion_hbar != "recompute")
+    return bad("diffusion_hbar", "must be rollout or recompute");
   if (!(diffusion_join >= 0)) return bad("diffusion_join", "must be >= 0 (a share; > 1: never)");
   if (val_sequences <= 0) return bad("val_sequences", "must be positive");
   if (val_every <= 0) return bad("val_every", "must be positive");

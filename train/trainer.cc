@@ -102,6 +102,9 @@ Status Trainer::Setup() {
     proposal_offsets_.resize(max_states + 1);
     proposal_rngs_.resize(max_states);
     slot_mask_.resize(max_states);
+    decision_hbar_.resize(int64_t{max_states} * spec.dim);
+    transition_hbar_.resize(transitions * spec.dim);
+    hbar_stored_.assign(transitions, 0);
   }
   values_.resize(max_states);
   chosen_log_probs_.resize(local_envs_);

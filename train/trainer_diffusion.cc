@@ -56,12 +56,37 @@ double Trainer::DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int3
   const bool by_advantage = config_.diffusion_target == "advantage";
   constexpr int D = kProposalDim;
   // The conditioning: the network's hbar over each stored state's boxes, scheme leaves and item
-  // (the first pass of the decision, before the proposals joined).
-  replay_->Gather(idx, k, &lane.cond_obs, /*scheme_leaves_only=*/true);
-  lane.zero_lp.assign(lane.cond_obs.num_candidates, 0.0f);
-  lane.zero_v.assign(k, 0.0f);
-  lane.lp.resize(std::max<size_t>(lane.lp.size(), lane.cond_obs.num_candidates));
-  model.Forward(params, lane.cond_obs, lane.lp.data(), lane.v.data(), joint);
+  // (the first pass of the decision, before the proposals joined). Detached: the rollout's own
+  // first-pass hbar where it was kept (parameters at most one update old, like PPO's old
+  // log-probabilities); a forward over the stored state only for the rest. Joint: that forward
+  // for every row, since its backward carries the denoiser's gradient into the encoder.
+  const int32_t dim = act_model_->spec().dim;
+  const float* hbar = model.hbar();
+  lane.recompute.clear();
+  const bool recompute_all = joint || config_.diffusion_hbar == "recompute";
+  for (int32_t i = 0; i < k; ++i)
+    if (recompute_all || !hbar_stored_[idx[i]]) lane.recompute.push_back(idx[i]);
+  const auto conditioning_forward = [&](const int64_t* rows, int32_t m) {
+    replay_->Gather(rows, m, &lane.cond_obs, /*scheme_leaves_only=*/true);
+    lane.lp.resize(std::max<size_t>(lane.lp.size(), lane.cond_obs.num_candidates));
+    model.Forward(params, lane.cond_obs, lane.lp.data(), lane.v.data(), joint);
+  };
+  if (joint) {
+    conditioning_forward(idx, k);
+    lane.zero_lp.assign(lane.cond_obs.num_candidates, 0.0f);
+    lane.zero_v.assign(k, 0.0f);
+  } else {
+    lane.hbar.resize(int64_t{k} * dim);
+    const int32_t m = static_cast<int32_t>(lane.recompute.size());
+    if (m > 0) conditioning_forward(lane.recompute.data(), m);
+    for (int32_t i = 0, r = 0; i < k; ++i) {
+      const float* src = !recompute_all && hbar_stored_[idx[i]]
+                             ? transition_hbar_.data() + idx[i] * dim
+                             : model.hbar() + int64_t{r++} * dim;
+      std::copy_n(src, dim, lane.hbar.data() + int64_t{i} * dim);
+    }
+    hbar = lane.hbar.data();
+  }
   for (auto* v : {&lane.x0, &lane.noise, &lane.xt, &lane.eps, &lane.deps}) v->resize(k * D);
   lane.t.resize(k);
   const int steps = den.config().steps;
@@ -76,7 +101,7 @@ double Trainer::DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int3
   }
   kernels::DiffusionQSample(den.schedule(), k, D, lane.t.data(), lane.x0.data(), lane.noise.data(),
                             lane.xt.data());
-  den.Predict(params, k, lane.xt.data(), lane.t.data(), nullptr, model.hbar(), lane.eps.data());
+  den.Predict(params, k, lane.xt.data(), lane.t.data(), nullptr, hbar, lane.eps.data());
   double loss = 0;
   const float scale = static_cast<float>(config_.diffusion_coef / total);
   for (int32_t i = 0; i < k; ++i) {

@@ -33,7 +33,9 @@ Status Trainer::Rollout() {
   const bool open = proposals_open();
   last_step_first_ = -1;
   for (int32_t t = 0; t < config_.horizon; ++t) {
-    if (t == 0 && decision_ready_) {
+    // The decision inherited from the last rollout had its first pass before that update.
+    const bool inherited = t == 0 && decision_ready_;
+    if (inherited) {
       // The last rollout resolved this decision (its leaves are admitted): only the second pass
       // runs again, with the updated parameters.
       DecisionForward(env_->observation(), values_.data());
@@ -75,6 +77,12 @@ Status Trainer::Rollout() {
         last_step_first_,
         replay_->AppendAndStep(*env_, actions_.data(), values_.data(), chosen_log_probs_.data(),
                                heuristic_actions_.data()));
+    if (proposer_) {
+      const int32_t dim = act_model_->spec().dim;
+      std::copy_n(decision_hbar_.begin(), int64_t{n} * dim,
+                  transition_hbar_.begin() + last_step_first_ * dim);
+      std::fill_n(hbar_stored_.begin() + last_step_first_, n, inherited ? 0 : 1);
+    }
     for (int32_t b = 0; b < n; ++b)
       if (env_->dones()[b]) slot_actions_[b].clear();
     RecordFinished();
@@ -207,8 +215,16 @@ void Trainer::DecisionForward(const model::BatchObservation& obs, float* values,
       model::SliceObservation(obs, first, count, &lane.obs);
       lane.model->Forward(params, lane.obs, log_probs_.data() + obs.cand_offsets[first],
                           values + first, false);
-      if (rngs)
+      if (rngs) {
         lane.model->SampleDenoiser(params, rngs + first, samples_.data() + first * per_state);
+        // The hbar that conditioned these samples, kept for the denoiser's loss (masked-out
+        // states keep theirs: their observation now holds their proposals).
+        const int32_t dim = act_model_->spec().dim;
+        for (int32_t i = 0; i < count; ++i)
+          if (mask == nullptr || mask[first + i])
+            std::copy_n(lane.model->hbar() + int64_t{i} * dim, dim,
+                        decision_hbar_.begin() + int64_t{first + i} * dim);
+      }
     }
   });
 }

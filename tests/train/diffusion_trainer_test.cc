@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -298,6 +300,45 @@ TEST(DiffusionTrainer, JointConditioningRuns) {
   // The denoiser's gradient reaches the encoder in one and not the other: the runs differ.
   EXPECT_FALSE(RawBytes(model::LoadCheckpoint(r->last_checkpoint)->params) ==
                RawBytes(model::LoadCheckpoint(rd->last_checkpoint)->params));
+}
+
+// The denoiser's conditioning kept from the rollout (diffusion_hbar=rollout, the default) against
+// its reference twin, a forward over each stored state in the update (recompute): with one
+// minibatch per update the parameters have not moved since the rollout, so both give the same
+// step; with several they part (the kept hbar is one minibatch or more older).
+TEST(DiffusionTrainer, RolloutHbarMatchesItsRecomputation) {
+  auto params_after = [](const std::string& hbar, int epochs, int32_t minibatch, int64_t steps,
+                         const std::string& dir) {
+    TrainConfig c = ProposerConfig();
+    c.diffusion_hbar = hbar;
+    c.epochs = epochs;
+    c.minibatch = minibatch;
+    c.steps = steps;
+    TrainOptions o;
+    o.out_dir = Dir(dir);
+    auto r = Train(c, o);
+    EXPECT_TRUE(r.ok()) << r.status().message();
+    auto ck = model::LoadCheckpoint(r->last_checkpoint);
+    EXPECT_TRUE(ck.ok()) << ck.status().message();
+    return ck->params;
+  };
+  const std::vector<float> kept = params_after("rollout", 1, 64, 64, "hbar_kept1");
+  const std::vector<float> recomputed = params_after("recompute", 1, 64, 64, "hbar_recomputed1");
+  ASSERT_EQ(kept.size(), recomputed.size());
+  double max_diff = 0, max_abs = 0;
+  for (size_t i = 0; i < kept.size(); ++i) {
+    max_diff = std::max(max_diff, static_cast<double>(std::fabs(kept[i] - recomputed[i])));
+    max_abs = std::max(max_abs, static_cast<double>(std::fabs(recomputed[i])));
+  }
+  // The same hbar up to the kernels' rounding on other batch shapes (16-state decision slices
+  // against the update's rows).
+  EXPECT_LE(max_diff, 1e-5 * std::max(1.0, max_abs));
+  // Three updates of two epochs: later minibatches see moved parameters, so the runs differ.
+  EXPECT_FALSE(RawBytes(params_after("rollout", 2, 16, 64 * 3, "hbar_kept3")) ==
+               RawBytes(params_after("recompute", 2, 16, 64 * 3, "hbar_recomputed3")));
+  TrainConfig bad = ProposerConfig();
+  bad.diffusion_hbar = "cached";
+  EXPECT_NE(bad.Validate().message().find("diffusion_hbar"), std::string::npos);
 }
 
 }  // namespace

@@ -179,8 +179,9 @@ class Trainer {
     std::vector<int32_t> act;
     // The denoiser's: the conditioning observation (scheme leaves only), targets and scratch.
     model::BatchObservation cond_obs;
-    std::vector<float> x0, noise, xt, eps, deps, dhbar, zero_lp, zero_v;
+    std::vector<float> x0, noise, xt, eps, deps, dhbar, zero_lp, zero_v, hbar;
     std::vector<int32_t> t;
+    std::vector<int64_t> recompute;  // chunk rows whose hbar the update computes again
   };
   std::vector<Lane> lanes_;
   struct ChunkStats {
@@ -202,6 +203,13 @@ class Trainer {
   int32_t epoch_ = 0;               // the update's epoch (the denoiser's noise stream)
   ProposalCounts proposal_counts_;
   std::vector<float> samples_;
+  // The first pass's hbar of each state of the last DecisionForward with sampling (states x dim),
+  // and of each stored transition (transitions x dim, the rollout's; hbar_stored_[i] = 0 for the
+  // decision a rollout inherits from the previous one, whose first pass ran before that update).
+  // Under diffusion_condition=detached the denoiser's loss conditions on these instead of a second
+  // forward over the stored state (docs/diffusion.md, "Conditioning").
+  std::vector<float> decision_hbar_, transition_hbar_;
+  std::vector<uint8_t> hbar_stored_;
   std::vector<Box3> proposal_boxes_;
   std::vector<int32_t> proposal_offsets_;
   std::vector<AdmitResult> admit_results_;
