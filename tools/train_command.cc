@@ -40,7 +40,7 @@ void OnSigint(int) {
 void OnStopSignal(int) { g_stop.store(true); }
 
 struct TrainCliOptions {
-  std::string setting, config_file, out = "runs/train", resume;
+  std::string setting, config_file, out = "runs/train", resume, init;
   std::vector<std::string> sets;
   int64_t steps = -1;
   double minutes = -1;
@@ -58,6 +58,7 @@ int RunTrain(const TrainCliOptions& o) {
   if (!o.setting.empty()) config.setting = o.setting;
   if (o.steps >= 0) config.steps = o.steps;
   if (o.minutes >= 0) config.minutes = o.minutes;
+  if (!o.init.empty()) config.init_policy = o.init;
   for (const auto& kv : o.sets)
     if (Status st = config.Apply(kv); !st.ok()) return Fail(st);
   if (Status st = config.Validate(); !st.ok()) return Fail(st);
@@ -243,13 +244,16 @@ void AddTrainCommand(CLI::App& app, std::function<int()>& run) {
   cmd->add_option("--minutes", o->minutes, "Wall-clock budget in minutes (0: none)");
   cmd->add_option("--out", o->out, "Output folder")->default_val("runs/train");
   cmd->add_option("--resume", o->resume, "Resume from a checkpoint written by packtree train");
+  cmd->add_option("--init", o->init,
+                  "Start from a policy's parameters (fine-tuning; config key init_policy): same "
+                  "network shapes, fresh optimiser and counters");
   cmd->add_option("--test-count", o->test_count, "Test sequences evaluated at the end (0: skip)")
       ->default_val(2000);
   cmd->add_option("--test-seed", o->test_seed, "Seed of the test sequences")->default_val(1);
   // A later value overrides an earlier one, so that `tools/run.sh --minutes 30 --out runs/long`
   // overrides the script's own --minutes 10 --out runs/main.
   for (const char* name : {"--setting", "--config", "--steps", "--minutes", "--out", "--resume",
-                           "--test-count", "--test-seed"})
+                           "--init", "--test-count", "--test-seed"})
     cmd->get_option(name)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   cmd->callback([o, &run] { run = [o] { return RunTrain(*o); }; });
 }

@@ -18,6 +18,7 @@ template <typename F>
 void ForEachField(TrainConfig& c, F f) {
   model::ForEachModelConfigField(c, f);
   f("seed", c.seed);
+  f("init_policy", c.init_policy);
   f("steps", c.steps);
   f("minutes", c.minutes);
   f("num_envs", c.num_envs);

@@ -18,6 +18,13 @@ namespace packtree::train {
 // checkpoint parse them with one table; the rest are the trainer's.
 struct TrainConfig : model::ModelConfig {
   uint64_t seed = 1;
+  // Start from another run's parameters (fine-tuning): a checkpoint or committed policy (.h5)
+  // whose tensors of the same name replace the fresh initialisation ("" = none). Each tensor
+  // must have this network's shape (so a proposer network, whose candidate rows carry the origin
+  // feature, cannot start from an EMS-only policy); tensors the file lacks keep their
+  // initialisation. The optimiser, counters and schedule start fresh. Ignored on --resume, whose
+  // checkpoint holds the parameters.
+  std::string init_policy;
   // Budget: stop at whichever comes first (0 = no limit).
   int64_t steps = 2'000'000;  // environment steps
   double minutes = 0.0;       // wall-clock minutes

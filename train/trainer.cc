@@ -83,6 +83,8 @@ Status Trainer::Setup() {
   chunk_stats_.resize(max_chunks);
   Rng init_rng(config_.seed, kInitStream);
   act_model_->Init(init_rng, act_model_->store().data());
+  if (!config_.init_policy.empty() && options_.resume.empty())
+    PACKTREE_RETURN_IF_ERROR(InitFrom(config_.init_policy));
   kernels::AdamConfig ac;
   ac.learning_rate = config_.learning_rate;
   ac.max_grad_norm = config_.max_grad_norm;

@@ -1,5 +1,6 @@
 // The trainer's persistent state: checkpoints (save and resume, docs/checkpoint_format.md) and the
 // CSV training log (restored on a resume).
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 
@@ -53,6 +54,41 @@ Status Trainer::SaveTo(const std::string& path) {
   PACKTREE_RETURN_IF_ERROR(GatherRankState(&c));
   if (!writer()) return Status::Ok();
   return SaveCheckpoint(path, c);
+}
+
+Status Trainer::InitFrom(const std::string& path) {
+  PACKTREE_ASSIGN_OR_RETURN(Checkpoint c, LoadCheckpoint(path));
+  const kernels::ParameterStore<float>& store = act_model_->store();
+  std::vector<int64_t> offsets(c.param_names.size() + 1, 0);
+  for (size_t i = 0; i < c.param_names.size(); ++i)
+    offsets[i + 1] = offsets[i] + int64_t{c.param_rows[i]} * c.param_cols[i];
+  int copied = 0;
+  std::string kept;
+  for (int t = 0; t < store.num_tensors(); ++t) {
+    const std::string& name = store.name(t);
+    const auto at = std::find(c.param_names.begin(), c.param_names.end(), name);
+    if (at == c.param_names.end()) {
+      kept += (kept.empty() ? "" : ", ") + name;
+      continue;
+    }
+    const size_t i = static_cast<size_t>(at - c.param_names.begin());
+    const auto& slice = store.slice(t);
+    if (c.param_rows[i] != slice.rows || c.param_cols[i] != slice.cols)
+      return InvalidArgument(
+          path + ": tensor '" + name + "' is " + std::to_string(c.param_rows[i]) + " x " +
+          std::to_string(c.param_cols[i]) + ", this network's is " + std::to_string(slice.rows) +
+          " x " + std::to_string(slice.cols) +
+          " (init_policy needs the same encoder, widths and candidate features)");
+    std::copy(c.params.begin() + offsets[i], c.params.begin() + offsets[i + 1],
+              act_model_->store().data() + slice.offset);
+    ++copied;
+  }
+  if (copied == 0)
+    return InvalidArgument(path + ": no tensor of this network in the file (init_policy)");
+  if (rank_ == 0)
+    std::fprintf(stderr, "init_policy %s: %d of %d tensors%s%s\n", path.c_str(), copied,
+                 store.num_tensors(), kept.empty() ? "" : "; initialised fresh: ", kept.c_str());
+  return Status::Ok();
 }
 
 Status Trainer::Resume(const std::string& path) {

@@ -10,6 +10,8 @@
 #include <oneapi/tbb/task_arena.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -343,6 +345,62 @@ TEST(Trainer, TheLearningRateScheduleChangesTheRun) {
   ASSERT_TRUE(ra.ok() && rb.ok());
   EXPECT_NE(LoadCheckpoint(ra->last_checkpoint)->params,
             LoadCheckpoint(rb->last_checkpoint)->params);
+}
+
+// init_policy: a run starts from another run's parameters (fine-tuning), with a fresh optimiser;
+// a file with other shapes is refused naming the tensor, a missing file naming the path.
+TEST(Trainer, InitPolicyStartsFromAnotherRunsParameters) {
+  TrainOptions o;
+  o.out_dir = Dir("init_source");
+  auto source = Train(TinyConfig(), o);
+  ASSERT_TRUE(source.ok()) << source.status().message();
+  const std::vector<float> trained = LoadCheckpoint(source->last_checkpoint)->params;
+  // One update at a negligible learning rate: the parameters stay where init_policy put them.
+  TrainConfig tune = TinyConfig();
+  tune.seed = 7;  // another initialisation, which init_policy replaces
+  tune.init_policy = source->last_checkpoint;
+  tune.steps = 64;
+  tune.learning_rate = 1e-12;
+  tune.lr_decay_begin = tune.lr_decay_end = 0;
+  TrainOptions t;
+  t.out_dir = Dir("init_tuned");
+  auto tuned = Train(tune, t);
+  ASSERT_TRUE(tuned.ok()) << tuned.status().message();
+  auto c = LoadCheckpoint(tuned->last_checkpoint);
+  ASSERT_TRUE(c.ok());
+  ASSERT_EQ(c->params.size(), trained.size());
+  double max_diff = 0;
+  for (size_t i = 0; i < trained.size(); ++i)
+    max_diff = std::max(max_diff, static_cast<double>(std::fabs(c->params[i] - trained[i])));
+  EXPECT_LT(max_diff, 1e-6);
+  EXPECT_EQ(c->updates, 1);  // the counters start fresh
+  EXPECT_NE(c->config_json.find(source->last_checkpoint), std::string::npos);
+  // The same run without init_policy starts elsewhere.
+  tune.init_policy.clear();
+  TrainOptions f;
+  f.out_dir = Dir("init_fresh");
+  auto fresh = Train(tune, f);
+  ASSERT_TRUE(fresh.ok());
+  EXPECT_NE(LoadCheckpoint(fresh->last_checkpoint)->params, c->params);
+  // Other widths: refused, naming the file and a tensor.
+  TrainConfig wide = TinyConfig();
+  wide.dim = 32;
+  wide.init_policy = source->last_checkpoint;
+  TrainOptions w;
+  w.out_dir = Dir("init_wide");
+  auto refused = Train(wide, w);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find(source->last_checkpoint + ": tensor '"),
+            std::string::npos)
+      << refused.status().message();
+  EXPECT_NE(refused.status().message().find("this network's is"), std::string::npos);
+  TrainConfig missing = TinyConfig();
+  missing.init_policy = Dir("no_such") + ".h5";
+  TrainOptions m;
+  m.out_dir = Dir("init_missing");
+  auto absent = Train(missing, m);
+  ASSERT_FALSE(absent.ok());
+  EXPECT_NE(absent.status().message().find("no_such"), std::string::npos);
 }
 
 TEST(TrainConfig, JsonRoundTripAndErrors) {

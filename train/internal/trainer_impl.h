@@ -136,6 +136,8 @@ class Trainer {
   double DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int32_t total, float* grads);
   Status SaveTo(const std::string& path);
   Status Resume(const std::string& path);
+  // config_.init_policy's tensors into the fresh parameters (TrainConfig::init_policy).
+  Status InitFrom(const std::string& path);
   // On a resume: keeps the rows of `path` up to the resumed update (a run stopped after its last
   // checkpoint logged rows that will be redone), rewrites the file with them, and rebuilds the
   // curve and the last validation from them, so the log and the PNG cover the whole run.
