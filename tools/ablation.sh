@@ -5,8 +5,8 @@
 # result), chosen as 10 minutes of that arm's training throughput on a quiet machine
 # (docs/benchmarks.md, "quiet machine"): EMS only 12,681 steps/s -> 7.6 M steps; EMS + 16 proposals
 # 5,810 steps/s -> 3.5 M steps. A finished run whose budget (OUT/RUN/budget) is below today's is
-# extended from its last checkpoint (a resume is bit-identical to one longer run). After training: `eval` of the best checkpoint on 2,000 test sequences of seeds 1
-# and 2 (test_seed1.json, test_seed2.json).
+# extended from its last checkpoint (tools/queue_lib.sh). After training: `eval` of the best
+# checkpoint on 2,000 test sequences of seeds 1 and 2 (test_seed1.json, test_seed2.json).
 #   tools/ablation.sh BIN OUT RUN...      RUN = arm:setting:seed, arm one of
 #     ems     (3) w/o SW-GAN and diffusion: today's EMS-only policy
 #     full    (1) SW-GAN + diffusion, union of EMS leaves and 16 proposals
@@ -14,15 +14,15 @@
 #     plain   (2) w/o SW-GAN: plain attention (encoder=gat, no distance penalty), diffusion on its hbar
 #     taken   full, with the denoiser learning every decision taken (diffusion_target=taken)
 #     joint   full, with the denoiser's gradient into the encoder (diffusion_condition=joint)
-# Each step is logged with its time in OUT/queue.log.
 set -uo pipefail
-bin=$1 out=$2; shift 2
-cfg=$(cd "$(dirname "$0")/.." && pwd)/models/pct-s1.json
-mkdir -p "$out"
-log() { echo "$(date -u +%FT%TZ) $*" >> "$out/queue.log"; }
+bin=$1 QUEUE_OUT=$2; shift 2
+here=$(cd "$(dirname "$0")" && pwd)
+source "$here/queue_lib.sh"
+cfg=$here/../models/pct-s1.json
+mkdir -p "$QUEUE_OUT"
 for run in "$@"; do
   IFS=: read -r arm setting seed <<< "$run"
-  name=$arm-$setting-seed$seed dir=$out/$arm-$setting-seed$seed
+  name=$arm-$setting-seed$seed dir=$QUEUE_OUT/$arm-$setting-seed$seed
   case $arm in
     ems) extra=(); steps=7600000 ;;
     full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=3500000 ;;
@@ -32,23 +32,14 @@ for run in "$@"; do
     joint) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set diffusion_condition=joint); steps=3500000 ;;
     *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain, taken, joint)" >&2; exit 2 ;;
   esac
-  if [ -f "$dir/done" ]; then
-    [ "$(cat "$dir/budget" 2>/dev/null || echo 0)" -ge "$steps" ] && continue
-    rm -f "$dir/done"; log "extend $name to $steps steps"
-  fi
+  queue_train "$name" "$steps" "$bin" --config "$cfg" --setting "$setting" --set seed="$seed" "${extra[@]}" ||
+    continue
   evalset=(--set capacity.max_candidates=50)
   [ "$arm" = dfonly ] && evalset+=(--set scheme=none)
-  resume=()
-  [ -f "$dir/checkpoint_last.h5" ] && resume=(--resume "$dir/checkpoint_last.h5")
-  log "start $name ${resume[*]}"
-  if ! nice -n 5 "$bin" train --config "$cfg" --setting "$setting" --set seed="$seed" "${extra[@]}" \
-       --steps $steps --minutes 0 --out "$dir" --test-count 0 "${resume[@]}" >> "$dir.train.log" 2>&1; then
-    log "FAILED $name (see $dir.train.log)"; continue
-  fi
   for s in 1 2; do
     nice -n 5 "$bin" eval --setting "$setting" --policy "$dir/checkpoint_best.h5" --count 2000 --seed $s \
       "${evalset[@]}" --json > "$dir/test_seed$s.json" 2> "$dir/eval$s.err" ||
-      log "FAILED eval $name seed $s"
+      queue_log "FAILED eval $name seed $s"
   done
-  echo "$steps" > "$dir/budget"; touch "$dir/done"; log "done $name"
+  queue_done "$name" "$steps"
 done
