@@ -20,10 +20,10 @@ struct TrainConfig : model::ModelConfig {
   uint64_t seed = 1;
   // Start from another run's parameters (fine-tuning): a checkpoint or committed policy (.h5)
   // whose tensors of the same name replace the fresh initialisation ("" = none). Each tensor
-  // must have this network's shape (so a proposer network, whose candidate rows carry the origin
-  // feature, cannot start from an EMS-only policy); tensors the file lacks keep their
-  // initialisation. The optimiser, counters and schedule start fresh. Ignored on --resume, whose
-  // checkpoint holds the parameters.
+  // must have this network's shape, with one exception: a proposer network may start from an
+  // EMS-only policy, the origin feature's row of the candidate embedding starting at zero.
+  // Tensors the file lacks (the denoiser) keep their initialisation. The optimiser, counters and
+  // schedule start fresh. Ignored on --resume, whose checkpoint holds the parameters.
   std::string init_policy;
   // Budget: stop at whichever comes first (0 = no limit).
   int64_t steps = 2'000'000;  // environment steps

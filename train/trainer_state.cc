@@ -6,6 +6,7 @@
 
 #include "core/formats.h"
 #include "model/checkpoint.h"
+#include "model/observation.h"
 #include "train/internal/trainer_impl.h"
 
 namespace packtree::train::internal {
@@ -56,6 +57,11 @@ Status Trainer::SaveTo(const std::string& path) {
   return SaveCheckpoint(path, c);
 }
 
+namespace {
+// The first layer of the candidate nodes' embedding (model/network_policy.cc's type 1).
+constexpr char kCandidateEmbeddingInput[] = "policy.embed.type1.0.w";
+}  // namespace
+
 Status Trainer::InitFrom(const std::string& path) {
   PACKTREE_ASSIGN_OR_RETURN(Checkpoint c, LoadCheckpoint(path));
   const kernels::ParameterStore<float>& store = act_model_->store();
@@ -63,6 +69,7 @@ Status Trainer::InitFrom(const std::string& path) {
   for (size_t i = 0; i < c.param_names.size(); ++i)
     offsets[i + 1] = offsets[i] + int64_t{c.param_rows[i]} * c.param_cols[i];
   int copied = 0;
+  bool origin_row = false;
   std::string kept;
   for (int t = 0; t < store.num_tensors(); ++t) {
     const std::string& name = store.name(t);
@@ -73,21 +80,34 @@ Status Trainer::InitFrom(const std::string& path) {
     }
     const size_t i = static_cast<size_t>(at - c.param_names.begin());
     const auto& slice = store.slice(t);
+    float* dst = act_model_->store().data() + slice.offset;
+    // A proposer network from an EMS-only policy: the candidate embedding's first layer has one
+    // more input row, the origin feature (the last candidate column, model/observation.h). It
+    // starts at zero, so the network starts as the policy, proposals looking like scheme leaves.
+    if (name == kCandidateEmbeddingInput && c.param_rows[i] == model::kCandFeatures &&
+        slice.rows == model::kCandFeaturesWithOrigin && c.param_cols[i] == slice.cols) {
+      std::copy(c.params.begin() + offsets[i], c.params.begin() + offsets[i + 1], dst);
+      std::fill(dst + offsets[i + 1] - offsets[i], dst + slice.size(), 0.0f);
+      origin_row = true;
+      ++copied;
+      continue;
+    }
     if (c.param_rows[i] != slice.rows || c.param_cols[i] != slice.cols)
       return InvalidArgument(
           path + ": tensor '" + name + "' is " + std::to_string(c.param_rows[i]) + " x " +
           std::to_string(c.param_cols[i]) + ", this network's is " + std::to_string(slice.rows) +
           " x " + std::to_string(slice.cols) +
           " (init_policy needs the same encoder, widths and candidate features)");
-    std::copy(c.params.begin() + offsets[i], c.params.begin() + offsets[i + 1],
-              act_model_->store().data() + slice.offset);
+    std::copy(c.params.begin() + offsets[i], c.params.begin() + offsets[i + 1], dst);
     ++copied;
   }
   if (copied == 0)
     return InvalidArgument(path + ": no tensor of this network in the file (init_policy)");
   if (rank_ == 0)
-    std::fprintf(stderr, "init_policy %s: %d of %d tensors%s%s\n", path.c_str(), copied,
-                 store.num_tensors(), kept.empty() ? "" : "; initialised fresh: ", kept.c_str());
+    std::fprintf(stderr, "init_policy %s: %d of %d tensors%s%s%s\n", path.c_str(), copied,
+                 store.num_tensors(),
+                 origin_row ? " (the origin feature's weights start at zero)" : "",
+                 kept.empty() ? "" : "; initialised fresh: ", kept.c_str());
   return Status::Ok();
 }
 

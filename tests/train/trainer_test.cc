@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -394,6 +395,51 @@ TEST(Trainer, InitPolicyStartsFromAnotherRunsParameters) {
             std::string::npos)
       << refused.status().message();
   EXPECT_NE(refused.status().message().find("this network's is"), std::string::npos);
+  // A proposer network from this EMS-only policy: every policy tensor as in the file, the origin
+  // feature's row of the candidate embedding zero, the denoiser fresh.
+  TrainConfig proposer = TinyConfig();
+  proposer.diffusion_samples = 4;
+  proposer.diffusion_steps = 20;
+  proposer.diffusion_sample_steps = 4;
+  proposer.diffusion_width = 16;
+  proposer.init_policy = source->last_checkpoint;
+  proposer.steps = 64;
+  proposer.learning_rate = 1e-12;
+  proposer.lr_decay_begin = proposer.lr_decay_end = 0;
+  TrainOptions po;
+  po.out_dir = Dir("init_proposer");
+  auto with_proposer = Train(proposer, po);
+  ASSERT_TRUE(with_proposer.ok()) << with_proposer.status().message();
+  auto pc = LoadCheckpoint(with_proposer->last_checkpoint);
+  auto sc = LoadCheckpoint(source->last_checkpoint);
+  ASSERT_TRUE(pc.ok() && sc.ok());
+  int64_t offset = 0, source_offset = 0;
+  std::map<std::string, std::pair<int64_t, int64_t>> at;  // name -> (offset, size) in sc
+  for (size_t i = 0; i < sc->param_names.size(); ++i) {
+    const int64_t n = int64_t{sc->param_rows[i]} * sc->param_cols[i];
+    at[sc->param_names[i]] = {source_offset, n};
+    source_offset += n;
+  }
+  int denoiser_tensors = 0;
+  for (size_t i = 0; i < pc->param_names.size(); ++i) {
+    const std::string& name = pc->param_names[i];
+    const int64_t n = int64_t{pc->param_rows[i]} * pc->param_cols[i];
+    if (name.rfind("denoiser.", 0) == 0) {
+      ++denoiser_tensors;
+    } else {
+      ASSERT_TRUE(at.count(name)) << name;
+      const auto [src, size] = at[name];
+      for (int64_t j = 0; j < n; ++j) {
+        const float want = j < size ? sc->params[src + j] : 0.0f;  // the origin row: zero
+        ASSERT_NEAR(pc->params[offset + j], want, 1e-6) << name << " [" << j << "]";
+      }
+      if (n != size) {
+        EXPECT_EQ(name, "policy.embed.type1.0.w");
+      }
+    }
+    offset += n;
+  }
+  EXPECT_GT(denoiser_tensors, 0);
   TrainConfig missing = TinyConfig();
   missing.init_policy = Dir("no_such") + ".h5";
   TrainOptions m;
