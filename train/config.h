@@ -69,7 +69,7 @@ struct TrainConfig : model::ModelConfig {
   double diffusion_join = 0.25;
   // The hbar that conditions the denoiser's loss under detached: "rollout" (the first pass's,
   // kept from the rollout; no second forward in the update) or "recompute" (a forward over each
-  // stored state with the current parameters: the reference twin, 1.1x the update's time).
+  // stored state with the current parameters: the reference twin, 1.15x the update's time).
   std::string diffusion_hbar = "rollout";
   // Validation (greedy, on a fixed set never used for testing) and checkpoints.
   int32_t val_sequences = 200;

@@ -61,7 +61,7 @@ double Trainer::DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int3
   // log-probabilities); a forward over the stored state only for the rest. Joint: that forward
   // for every row, since its backward carries the denoiser's gradient into the encoder.
   const int32_t dim = act_model_->spec().dim;
-  const float* hbar = model.hbar();
+  const float* hbar = nullptr;
   lane.recompute.clear();
   const bool recompute_all = joint || config_.diffusion_hbar == "recompute";
   for (int32_t i = 0; i < k; ++i)
@@ -73,6 +73,7 @@ double Trainer::DenoiserGradient(Lane& lane, const int64_t* idx, int32_t k, int3
   };
   if (joint) {
     conditioning_forward(idx, k);
+    hbar = model.hbar();
     lane.zero_lp.assign(lane.cond_obs.num_candidates, 0.0f);
     lane.zero_v.assign(k, 0.0f);
   } else {

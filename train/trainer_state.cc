@@ -58,7 +58,7 @@ Status Trainer::SaveTo(const std::string& path) {
 }
 
 namespace {
-// The first layer of the candidate nodes' embedding (model/network_policy.cc's type 1).
+// The first layer of the candidate nodes' embedding (kernels/policy.cc: node type 1).
 constexpr char kCandidateEmbeddingInput[] = "policy.embed.type1.0.w";
 }  // namespace
 
