@@ -7,6 +7,9 @@
 # 5,810 steps/s -> 3.5 M steps. A finished run whose budget (OUT/RUN/budget) is below today's is
 # extended from its last checkpoint (tools/queue_lib.sh). After training: `eval` of the best
 # checkpoint on 2,000 test sequences of seeds 1 and 2 (test_seed1.json, test_seed2.json).
+# The proposer arms pass diffusion_hbar=recompute, the denoiser conditioning every arm had before
+# that key existed (its default became `rollout`), so a later build continues the same study;
+# BIN must therefore know the key (a build from 2026-12-24 on).
 #   tools/ablation.sh BIN OUT RUN...      RUN = arm:setting:seed, arm one of
 #     ems     (3) w/o SW-GAN and diffusion: today's EMS-only policy
 #     full    (1) SW-GAN + diffusion, union of EMS leaves and 16 proposals
@@ -25,11 +28,11 @@ for run in "$@"; do
   name=$arm-$setting-seed$seed dir=$QUEUE_OUT/$arm-$setting-seed$seed
   case $arm in
     ems) extra=(); steps=7600000 ;;
-    full) extra=(--set diffusion_samples=16 --set diffusion_join=0.25); steps=3500000 ;;
-    dfonly) extra=(--set diffusion_samples=16 --set setting.scheme=none --set warm_updates=0); steps=3500000 ;;
-    plain) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set encoder=gat); steps=3500000 ;;
-    taken) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set diffusion_target=taken); steps=3500000 ;;
-    joint) extra=(--set diffusion_samples=16 --set diffusion_join=0.25 --set diffusion_condition=joint); steps=3500000 ;;
+    full) extra=(--set diffusion_samples=16 --set diffusion_hbar=recompute --set diffusion_join=0.25); steps=3500000 ;;
+    dfonly) extra=(--set diffusion_samples=16 --set diffusion_hbar=recompute --set setting.scheme=none --set warm_updates=0); steps=3500000 ;;
+    plain) extra=(--set diffusion_samples=16 --set diffusion_hbar=recompute --set diffusion_join=0.25 --set encoder=gat); steps=3500000 ;;
+    taken) extra=(--set diffusion_samples=16 --set diffusion_hbar=recompute --set diffusion_join=0.25 --set diffusion_target=taken); steps=3500000 ;;
+    joint) extra=(--set diffusion_samples=16 --set diffusion_hbar=recompute --set diffusion_join=0.25 --set diffusion_condition=joint); steps=3500000 ;;
     *) echo "ablation.sh: unknown arm '$arm' in '$run' (ems, full, dfonly, plain, taken, joint)" >&2; exit 2 ;;
   esac
   queue_train "$name" "$steps" "$bin" --config "$cfg" --setting "$setting" --set seed="$seed" "${extra[@]}" ||
