@@ -357,15 +357,18 @@ TEST(Trainer, InitPolicyStartsFromAnotherRunsParameters) {
   ASSERT_TRUE(source.ok()) << source.status().message();
   const std::vector<float> trained = LoadCheckpoint(source->last_checkpoint)->params;
   // One update at a negligible learning rate: the parameters stay where init_policy put them.
+  auto one_update_from = [&](TrainConfig c, const std::string& dir, bool init = true) {
+    c.init_policy = init ? source->last_checkpoint : std::string();
+    c.steps = 64;
+    c.learning_rate = 1e-12;
+    c.lr_decay_begin = c.lr_decay_end = 0;
+    TrainOptions o;
+    o.out_dir = Dir(dir);
+    return Train(c, o);
+  };
   TrainConfig tune = TinyConfig();
   tune.seed = 7;  // another initialisation, which init_policy replaces
-  tune.init_policy = source->last_checkpoint;
-  tune.steps = 64;
-  tune.learning_rate = 1e-12;
-  tune.lr_decay_begin = tune.lr_decay_end = 0;
-  TrainOptions t;
-  t.out_dir = Dir("init_tuned");
-  auto tuned = Train(tune, t);
+  auto tuned = one_update_from(tune, "init_tuned");
   ASSERT_TRUE(tuned.ok()) << tuned.status().message();
   auto c = LoadCheckpoint(tuned->last_checkpoint);
   ASSERT_TRUE(c.ok());
@@ -377,10 +380,7 @@ TEST(Trainer, InitPolicyStartsFromAnotherRunsParameters) {
   EXPECT_EQ(c->updates, 1);  // the counters start fresh
   EXPECT_NE(c->config_json.find(source->last_checkpoint), std::string::npos);
   // The same run without init_policy starts elsewhere.
-  tune.init_policy.clear();
-  TrainOptions f;
-  f.out_dir = Dir("init_fresh");
-  auto fresh = Train(tune, f);
+  auto fresh = one_update_from(tune, "init_fresh", /*init=*/false);
   ASSERT_TRUE(fresh.ok());
   EXPECT_NE(LoadCheckpoint(fresh->last_checkpoint)->params, c->params);
   // Other widths: refused, naming the file and a tensor.
@@ -402,13 +402,7 @@ TEST(Trainer, InitPolicyStartsFromAnotherRunsParameters) {
   proposer.diffusion_steps = 20;
   proposer.diffusion_sample_steps = 4;
   proposer.diffusion_width = 16;
-  proposer.init_policy = source->last_checkpoint;
-  proposer.steps = 64;
-  proposer.learning_rate = 1e-12;
-  proposer.lr_decay_begin = proposer.lr_decay_end = 0;
-  TrainOptions po;
-  po.out_dir = Dir("init_proposer");
-  auto with_proposer = Train(proposer, po);
+  auto with_proposer = one_update_from(proposer, "init_proposer");
   ASSERT_TRUE(with_proposer.ok()) << with_proposer.status().message();
   auto pc = LoadCheckpoint(with_proposer->last_checkpoint);
   auto sc = LoadCheckpoint(source->last_checkpoint);
