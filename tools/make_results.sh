@@ -218,9 +218,20 @@ echo "{\"wall_seconds\": $wall, \"cpu_seconds\": $cpu, \"load_average\": \"$(cut
 fi
 write_notes "$WORK/notes.md"
 
-python3 - "$JSONL" "$OUT" "$WORK/notes.md" "$COUNT" "$MACS_SEED_E_COUNT" <<'PY'
+# The spread over training seeds (tools/seeds.sh, written by tools/seeds_table.py --json).
+SEEDS=${SEEDS:-docs/seeds.json}
+python3 - "$JSONL" "$OUT" "$WORK/notes.md" "$COUNT" "$MACS_SEED_E_COUNT" "$SEEDS" <<'PY'
 import json, sys, platform, os
-jsonl, out, notes, count, macs_count = sys.argv[1:6]
+jsonl, out, notes, count, macs_count, seeds_file = sys.argv[1:7]
+# {policy: {test: {"n", "mean", "sd"}}}: the committed policies' training seeds, where measured.
+seeds = json.load(open(seeds_file))["summary"] if os.path.exists(seeds_file) else {}
+def spread(policy, test):
+    s = seeds.get(policy, {}).get(test)
+    if s is None or s["n"] < 2: return "one run"
+    return f"{s['mean']:.2f} ± {s['sd']:.2f} ({s['n']})"
+# The test of a committed policy's own row in the seeds file: its Table 1 environment (pct-s1 /
+# pct-s2 scaled by ten, the same sequences) or the public file under the preset's zhao-area rule.
+own_test = {"pct-s1": "seed-e1", "pct-s2": "seed-e2"}
 rows = [json.loads(l) for l in open(jsonl) if l.strip()]
 run = next(r for r in rows if "wall_seconds" in r and "setting" not in r)
 wall = run["wall_seconds"]
@@ -294,17 +305,20 @@ L.append("The committed checkpoints `models/<setting>.h5`, evaluated like the he
          f"{count} sequences, `--seed 1`, the setting's default cap of 100 candidates); `published` is the "
          "best published figure (PCT on pct-s*, the seed paper on seed-e*, Zhao et al. 2021 under its own "
          "zhao-area rule on zhao-*; zhao-* policies run on the public test files). The training commands "
-         "and wall times are in [learned_results.md](learned_results.md). Each row is one training run; "
-         "the spread over training seeds was measured for the 10-minute pct-s1 main job only (three "
-         "seeds: 72.09% +- 0.18 sd on this test set), so gaps to `published` under about 0.8 points "
-         "(2 sd of a single-run difference) are ties.\n")
-L.append("| setting | policy | Uti | Var | Num | ms | published | gap |")
-L.append("|---|---|---|---|---|---|---|---|")
+         "and wall times are in [learned_results.md](learned_results.md). `seeds` = mean ± sd of the "
+         "same test over (n) training seeds of the committed recipe at the committed run's step "
+         f"count (seed 1 = the committed checkpoint; `tools/seeds.sh`, [{seeds_file}]({os.path.relpath(seeds_file, os.path.dirname(out) or '.')})); "
+         "`one run` where only the committed run exists. A gap to `published` within 2 sd of the "
+         "seeds (where unmeasured: within 0.8 points, from the 10-minute pct-s1 main job's 0.18 sd "
+         "over three seeds) is a tie.\n")
+L.append("| setting | policy | Uti | Var | Num | ms | seeds | published | gap |")
+L.append("|---|---|---|---|---|---|---|---|---|")
 for r in sorted(learned, key=lambda r: settings.index(r["setting"])):
     u = 100 * r["utilization"]
     pub = published.get(r["setting"])
     L.append(f"| {r['setting']} | `{r['policy']}` | {u:.2f} | {r['variance_x1e3']:.2f} | "
              f"{r['num']:.1f} | {r['ms_per_item']:.3f} | "
+             + spread(r["setting"], own_test.get(r["setting"], "zhao-area")) + " | "
              + ("—" if pub is None else f"{pub:.1f}") + " | "
              + ("" if pub is None else f"{u - pub:+.2f}") + " |")
 missing = [s for s in published if s not in {r["setting"] for r in learned}]
@@ -338,17 +352,19 @@ for h, (u1, n1, u2, n2) in paper1.items():
              + fig(t1.get(("seed-e1", h + "|ours"))) + f" | {u2} / {n2} | "
              + fig(t1.get(("seed-e2", h + "|pct"))) + " | " + fig(t1.get(("seed-e2", h + "|ours"))) + " |")
 L.append("\nLearned (greedy, the same sequences; the paper's learned rows are from its Table 1):\n")
-L.append("| method | Exp. 1 Uti | Num | Exp. 2 Uti | Num |")
-L.append("|---|---|---|---|---|")
+L.append("| method | Exp. 1 Uti | Num | Exp. 2 Uti | Num | training seeds (Exp. 1 / Exp. 2) |")
+L.append("|---|---|---|---|---|---|")
 for name, u1, n1, u2, n2 in [("Zhao et al. (paper)", 49.1, 19.6, 56.5, 22.6), ("PCT (paper)", 70.8, 27.5, 77.8, 29.6),
                              ("Xiong et al. (paper)", 72.6, 28.3, 75.6, 28.9), ("Ours (paper)", 75.3, 28.8, 78.1, 30.1)]:
-    L.append(f"| {name} | {u1} | {n1} | {u2} | {n2} |")
+    L.append(f"| {name} | {u1} | {n1} | {u2} | {n2} | |")
 for label, k1, k2 in [("packtree pct-s1.h5 / pct-s2.h5 (trained on pct-s1 / pct-s2)", "learned|pct-s1.h5", "learned|pct-s2.h5"),
                       ("the same policies on pct-s1 / pct-s2 (same sequences / 10)", "same|pct-s1.h5", "same|pct-s2.h5"),
                       ("packtree seed-e1.h5 / seed-e2.h5", "learned|seed-e1.h5", "learned|seed-e2.h5")]:
     a, b = t1.get(("seed-e1", k1)) or t1.get(("pct-s1", k1)), t1.get(("seed-e2", k2)) or t1.get(("pct-s2", k2))
     if a is None and b is None: continue
-    L.append(f"| {label} | " + fig(a) + " | " + fig(b) + " |")
+    sp = (spread("pct-s1", "seed-e1") + " / " + spread("pct-s2", "seed-e2")
+          if k1 == "learned|pct-s1.h5" else "")
+    L.append(f"| {label} | " + fig(a) + " | " + fig(b) + f" | {sp} |")
 t2 = [r for r in tables if r["table"] == "table2"]
 if t2:
     L.append("\n## The seed paper's Table 2 (RS / CUT-2) and Zhao et al. 2021\n")
@@ -362,16 +378,19 @@ if t2:
     paper2 = {"zhao-rs": "65.3 (seed) / 62.1 (Zhao)", "zhao-cut1": "— / 76.2 (Zhao)",
               "zhao-cut2": "75.3 (seed) / 70.2 (Zhao)", "zhao-rs-o6": "70.7 (seed)",
               "zhao-cut1-o6": "—", "zhao-cut2-o6": "76.6 (seed)"}
-    L.append("| test file (setting) | policy | zhao-area Uti | Num | pct-massflow Uti | Num | paper |")
-    L.append("|---|---|---|---|---|---|---|")
+    L.append("| test file (setting) | policy | zhao-area Uti | Num | pct-massflow Uti | Num | "
+             "training seeds: zhao-area / pct-massflow | paper |")
+    L.append("|---|---|---|---|---|---|---|---|")
     seen = []
     for r in t2:
         st, m, rule = r["row"].split("|")
         if (st, m) not in seen: seen.append((st, m))
     by = {tuple(r["row"].split("|")): r for r in t2}
     for st, m in seen:
+        sp = (spread(st, "zhao-area") + " / " + spread(st, "pct-massflow")
+              if m == f"models/{st}.h5" else "transferred")
         L.append(f"| {st} | `{m}` | " + fig(by.get((st, m, "zhao-area"))) + " | "
-                 + fig(by.get((st, m, "pct-massflow"))) + f" | {paper2.get(st, '—')} |")
+                 + fig(by.get((st, m, "pct-massflow"))) + f" | {sp} | {paper2.get(st, '—')} |")
 L.append("\n# Heuristic baselines")
 for s in settings:
     L.append(f"\n## {s}\n")
