@@ -188,6 +188,67 @@ TEST(CutSettings, GeneratedSequencesFillTheBin) {
   }
 }
 
+// Which of the cut positions a candidate scheme offers, on the oracle path (every earlier piece at
+// its own cut position, under the preset's zhao-area rule, candidates uncapped). fc lists every
+// feasible grid position, so it must offer every cut position (each rests fully on earlier
+// pieces or the floor, so it is also stable); EMS corners miss some (printed: the figure quoted in
+// docs/learned_results.md, "Why CUT-1 and CUT-2 fall short").
+TEST(CutReachability, FcOffersEveryCutPositionEmsMissesSome) {
+  for (const std::string name : {"zhao-cut1", "zhao-cut2"}) {
+    for (const std::string scheme : {"fc", "ems"}) {
+      Setting s = *NamedSetting(name);
+      ASSERT_TRUE(ApplyOverride(s, "scheme=" + scheme).ok());
+      ASSERT_TRUE(ApplyOverride(s, "capacity.max_candidates=2000").ok());
+      ASSERT_TRUE(ApplyOverride(s, "capacity.max_ems=1024").ok());
+      int64_t pieces = 0, offered = 0, whole = 0;
+      const int cuts = 200;
+      for (int seed = 0; seed < cuts; ++seed) {
+        Rng rng(seed, 3);
+        const CutSequence cut = GenerateCut(s.bin, s.items.side_min, s.items.side_max,
+                                            s.items.kind == ItemSourceKind::kCut2, rng);
+        Environment env(s);
+        ASSERT_TRUE(env.Reset(cut.items, 0).ok());
+        bool all = true;
+        for (size_t i = 0; i < cut.positions.size() && !env.done(); ++i) {
+          const Box3& p = cut.positions[i];
+          bool found = false;
+          const CandidateSet& c = env.candidates();
+          for (int32_t k = 0; k < c.n && !found; ++k) {
+            const Box3 b = c.placement(k);
+            found =
+                b.x == p.x && b.y == p.y && b.z == p.z && b.l == p.l && b.w == p.w && b.h == p.h;
+          }
+          ++pieces;
+          offered += found;
+          all &= found;
+          if (scheme == "fc") {
+            ASSERT_TRUE(found) << name << " cut " << seed << " piece " << i << " "
+                               << testing::BoxString(p) << " is not an fc candidate";
+          }
+          // Stable by construction: the rule must accept it (require_stable).
+          auto r = env.StepPlacement(p, /*require_stable=*/true);
+          ASSERT_TRUE(r.ok()) << name << " " << scheme << " cut " << seed << " piece " << i << ": "
+                              << r.status().message();
+        }
+        // With EMS the episode may end early: a piece with no EMS candidate at all ends it.
+        if (scheme == "fc") {
+          EXPECT_TRUE(env.done());
+          EXPECT_EQ(env.utilization(), 1.0) << name << " cut " << seed;
+        }
+        whole += all && env.utilization() == 1.0;
+      }
+      if (scheme == "ems") {
+        EXPECT_LT(offered, pieces) << name;
+      }
+      std::printf(
+          "[cut] %s scheme=%s: %.1f%% of %lld cut positions offered, %.1f%% of %d cuts "
+          "rebuildable from candidates alone\n",
+          name.c_str(), scheme.c_str(), 100.0 * offered / pieces, static_cast<long long>(pieces),
+          100.0 * whole / cuts, cuts);
+    }
+  }
+}
+
 // The public files carry no positions; each sequence must still sum to the bin volume.
 TEST(CutPublicFiles, EverySequenceSumsToTheBinVolume) {
   const char* src = std::getenv("PACKTREE_SOURCE_DIR");
