@@ -62,11 +62,12 @@ def main():
     rows = [run_row(d) for d in sorted(glob.glob(os.path.join(out, "*-seed*")))
             if os.path.isdir(d) and os.path.exists(os.path.join(d, "done"))]
     rows.sort(key=lambda r: (r["policy"], r["seed"]))
-    print("| policy | training seed | test | Uti / Num | steps | wall |")
-    print("|---|---|---|---|---|---|")
+    print("| policy | training seed | test | Uti / Num | steps | wall | best validation |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        train = ("%.1f M | %.1f min" % (r["env_steps"] / 1e6, r["wall_seconds"] / 60)
-                 if "env_steps" in r else "committed | see above")
+        train = ("%.1f M | %.1f min | %.2f%%" % (r["env_steps"] / 1e6, r["wall_seconds"] / 60,
+                                                r["best_validation"])
+                 if "env_steps" in r else "committed | see above | see above")
         for test, t in sorted(r["tests"].items()):
             print("| %s | %d | %s | %.2f%% / %.1f | %s |" % (r["policy"], r["seed"], test,
                                                             t["utilization"], t["num"], train))

@@ -30,8 +30,8 @@ echo 0123abc > "$runs/binary_commit"
 
 /usr/bin/python3 "$src/tools/seeds_table.py" "$runs" --json "$tmp/seeds.json" > "$tmp/table.md" 2>&1 ||
   { echo "FAIL: seeds_table.py exited $?"; cat "$tmp/table.md"; fail=1; }
-check "a trained seed's row" "| zhao-rs | 2 | zhao-area | 62.00% / 14.5 | 14.5 M | 10.0 min |" "$tmp/table.md"
-check "the committed seed's row" "| zhao-rs | 1 | zhao-area | 60.00% / 14.5 | committed |" "$tmp/table.md"
+check "a trained seed's row" "| zhao-rs | 2 | zhao-area | 62.00% / 14.5 | 14.5 M | 10.0 min | 62.00% |" "$tmp/table.md"
+check "the committed seed's row" "| zhao-rs | 1 | zhao-area | 60.00% / 14.5 | committed | see above | see above |" "$tmp/table.md"
 check "mean and sd over three seeds" "| zhao-rs | zhao-area | 3 | 62.00% ± 2.00 |" "$tmp/table.md"
 check "one seed: no sd" "| zhao-cut2 | zhao-area | 1 | 68.67% |" "$tmp/table.md"
 if grep -q "| zhao-rs | 4 |" "$tmp/table.md"; then echo "FAIL: an unfinished run was counted"; fail=1; fi
