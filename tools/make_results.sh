@@ -103,15 +103,22 @@ Table 1 environment was identified) have no published figures. Compared with the
 as they were, our heuristics sat 2-11 points below it; that comparison is superseded by the one
 above.
 
-**Table 2 (the Zhao et al. files).** The trained zhao-cut2 / zhao-rs policies under zhao-area miss
-Zhao et al.'s figures by 1.5 / 1.6 points (docs/learned_results.md: one run each, 45 / 30 minutes).
-Under pct-massflow, the rule the seed paper most likely used, the pct-s1 / pct-s2 policies
-(trained on other items) are above every figure of the seed paper's Table 2 (RS 72.8 / 81.3%,
-CUT-2 75.8 / 82.0% against 65.3 / 70.7% and 75.3 / 76.6%), and above the policies trained under
-zhao-area on these very items (one training run per policy, spread over training seeds not
-measured: an observation, not a ranking; our reading is that a policy trained under the strict
-rule keeps its caution under the lax one). Under zhao-area the transferred pct-s1 policy is 7-13 points below the trained ones: it
-never learned that rule.
+**Table 2 (the Zhao et al. files).** The committed zhao-cut2 / zhao-rs / zhao-cut1 policies
+under zhao-area miss Zhao et al.'s figures by 1.5 / 1.6 / 4.6 points. Over three training seeds
+(the `training seeds` column) the recipes miss them by 4.1 / 3.3 / 6.8 points on average: one
+seed in three trains slowly (docs/learned_results.md, "Training seeds of the committed policies",
+with probes showing that both the initial parameters and the rollouts enter). Part of the
+remaining gap may be the leaves: on the path that rebuilds a cut, the EMS corners offer only 89%
+of the pieces' cut positions (8.5% of cuts rebuildable from them), while Zhao et al. act on every
+grid cell; training on every grid position (`scheme=fc`) showed no gain in 2 M-step probes on
+CUT-1 and CUT-2 nor in a CUT-2 fine-tune. Open. Under pct-massflow, the rule the seed paper most
+likely used, the pct-s1 / pct-s2 policies (trained on other items) are above every figure of the
+seed paper's Table 2 (RS 72.8 / 81.3%, CUT-2 75.8 / 82.0% against 65.3 / 70.7% and 75.3 /
+76.6%), and above the policies trained under zhao-area on these very items (by about three and
+five sd of the trained recipes' seeds on CUT-2 / RS; the transferred policies are one run each;
+our reading is that a policy trained under the strict rule keeps its caution under the lax one).
+Under zhao-area the transferred pct-s1 policy is 7-13 points below the trained ones: it never
+learned that rule.
 NOTES
 }
 
