@@ -364,13 +364,12 @@ L.append("|---|---|---|---|---|---|")
 for name, u1, n1, u2, n2 in [("Zhao et al. (paper)", 49.1, 19.6, 56.5, 22.6), ("PCT (paper)", 70.8, 27.5, 77.8, 29.6),
                              ("Xiong et al. (paper)", 72.6, 28.3, 75.6, 28.9), ("Ours (paper)", 75.3, 28.8, 78.1, 30.1)]:
     L.append(f"| {name} | {u1} | {n1} | {u2} | {n2} | |")
-for label, k1, k2 in [("packtree pct-s1.h5 / pct-s2.h5 (trained on pct-s1 / pct-s2)", "learned|pct-s1.h5", "learned|pct-s2.h5"),
-                      ("the same policies on pct-s1 / pct-s2 (same sequences / 10)", "same|pct-s1.h5", "same|pct-s2.h5"),
-                      ("packtree seed-e1.h5 / seed-e2.h5", "learned|seed-e1.h5", "learned|seed-e2.h5")]:
+for label, k1, k2, sp in [("packtree pct-s1.h5 / pct-s2.h5 (trained on pct-s1 / pct-s2)", "learned|pct-s1.h5", "learned|pct-s2.h5",
+                           spread("pct-s1", "seed-e1") + " / " + spread("pct-s2", "seed-e2")),
+                          ("the same policies on pct-s1 / pct-s2 (same sequences / 10)", "same|pct-s1.h5", "same|pct-s2.h5", ""),
+                          ("packtree seed-e1.h5 / seed-e2.h5", "learned|seed-e1.h5", "learned|seed-e2.h5", "")]:
     a, b = t1.get(("seed-e1", k1)) or t1.get(("pct-s1", k1)), t1.get(("seed-e2", k2)) or t1.get(("pct-s2", k2))
     if a is None and b is None: continue
-    sp = (spread("pct-s1", "seed-e1") + " / " + spread("pct-s2", "seed-e2")
-          if k1 == "learned|pct-s1.h5" else "")
     L.append(f"| {label} | " + fig(a) + " | " + fig(b) + f" | {sp} |")
 t2 = [r for r in tables if r["table"] == "table2"]
 if t2:

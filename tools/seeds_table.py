@@ -11,6 +11,7 @@ tests, DIR/test_NAME.json; the training steps and wall time from DIR/train_log.c
 committed checkpoint, evaluated only), then per policy and test the mean and standard deviation
 over the training seeds.
 """
+import argparse
 import csv
 import glob
 import json
@@ -48,15 +49,12 @@ def summarize(rows):
 
 
 def main():
-    args = sys.argv[1:]
-    json_out = None
-    if "--json" in args:
-        i = args.index("--json")
-        if i + 1 >= len(args):
-            sys.exit("seeds_table.py: --json needs a file name")
-        json_out = args[i + 1]
-        del args[i:i + 2]
-    out = args[0] if args else "runs/seeds"
+    parser = argparse.ArgumentParser(description="The training-seed table of tools/seeds.sh's runs.")
+    parser.add_argument("out", nargs="?", default="runs/seeds", help="tools/seeds.sh's OUT folder")
+    parser.add_argument("--json", dest="json_out", metavar="FILE",
+                        help="also write the runs and the summary (read by tools/make_results.sh)")
+    args = parser.parse_args()
+    out, json_out = args.out, args.json_out
     if not os.path.isdir(out):
         sys.exit("seeds_table.py: %s: no such folder (tools/seeds.sh's OUT)" % out)
     rows = [run_row(d) for d in sorted(glob.glob(os.path.join(out, "*-seed*")))

@@ -213,11 +213,7 @@ TEST(CutReachability, FcOffersEveryCutPositionEmsMissesSome) {
           const Box3& p = cut.positions[i];
           bool found = false;
           const CandidateSet& c = env.candidates();
-          for (int32_t k = 0; k < c.n && !found; ++k) {
-            const Box3 b = c.placement(k);
-            found =
-                b.x == p.x && b.y == p.y && b.z == p.z && b.l == p.l && b.w == p.w && b.h == p.h;
-          }
+          for (int32_t k = 0; k < c.n && !found; ++k) found = c.placement(k) == p;
           ++pieces;
           offered += found;
           all &= found;
